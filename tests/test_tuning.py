@@ -23,7 +23,7 @@ def test_tuned_is_never_worse_than_start(results, params):
     assert r.best_cost <= r.start_cost
     assert r.start_cost == pytest.approx(cost(params, "pid", "square"))
     assert cost(r.params, "pid", "square") == pytest.approx(r.best_cost)
-    assert r.evaluations <= 13
+    assert r.evaluations == 12          # exactly the budget
 
 
 def test_tuned_toml_round_trips_through_params(results, tmp_path):
@@ -34,3 +34,17 @@ def test_tuned_toml_round_trips_through_params(results, tmp_path):
     assert "rnmujoco" in f.read_text().splitlines()[0]
     assert tomllib.loads(f.read_text())["controllers"]["pid"]["ki"] == pytest.approx(
         results[0].values["ki"])
+
+
+@pytest.mark.parametrize("budget", [10, 12, 37, 300, 301])
+def test_every_controller_gets_exactly_the_budget(budget):
+    from rnmujoco.tuning import population_for
+    pop = population_for(budget)
+    assert pop >= 5 and budget % pop == 0 and budget // pop >= 1
+
+
+def test_equal_evaluations_for_different_dimensions(params):
+    from rnmujoco.tuning import tune as tune_
+    # 3-dim PID and 8-dim fuzzy PID get the same count (one population size for all)
+    assert tune_(params, "pid", budget=10, case="square").evaluations == 10
+    assert tune_(params, "fuzzy-pid", budget=10, case="square").evaluations == 10

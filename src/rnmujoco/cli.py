@@ -110,7 +110,7 @@ def build_parser() -> argparse.ArgumentParser:
     from .tuning import TRAINING_CASES
     p = sub.add_parser("tune", help="tune one controller with a global optimiser (equal budget)")
     p.add_argument("--controller", required=True, choices=list(CONTROLLERS))
-    p.add_argument("--budget", type=_int_range("budget", 1, 100000), default=300,
+    p.add_argument("--budget", type=_int_range("budget", 10, 100000), default=300,
                    help="closed-loop evaluations of the training case (default %(default)s)")
     p.add_argument("--case", choices=list(TRAINING_CASES), default="square+arc",
                    help="training case(s); bench cases run on both cylinders (default %(default)s)")

@@ -4,7 +4,9 @@ Optimiser: scipy's ``differential_evolution`` over each controller's parameters 
 bounds below), seeded, with the starting parameters placed in the initial population, and the
 result kept only if it beats the start (so tuning is never worse on its training cost).
 Budget: a fixed number of closed-loop evaluations of the training case, the same for all
-controllers (population ~ 2 x dims, generations = budget / population).
+controllers: one population size (20 when it divides the budget) for every controller, and
+generations = budget / population, so each makes exactly ``budget`` evaluations (plus one
+evaluation of the unclipped start, outside the optimiser, to report the starting cost).
 
 Training case (default ``square+arc``): the square case on both bench cylinders (AC, DE) plus
 the full arm on the arc at the nominal clamp-head load, so that one parameter set serves the
@@ -140,6 +142,18 @@ class _Objective:
             return DIVERGED
 
 
+POPULATION = 20
+
+
+def population_for(budget: int) -> int:
+    """The DE population size for ``budget`` evaluations: the divisor of ``budget`` nearest
+    to 20 (at least 5), so that generations x population == budget exactly."""
+    if budget < 10:
+        raise UserError(f"--budget {budget} is too small; allowed: an integer >= 10")
+    divisors = [d for d in range(5, budget // 2 + 1) if budget % d == 0] or [budget]
+    return min(divisors, key=lambda d: (abs(d - POPULATION), -d))
+
+
 def tune(params: Params, controller: str, budget: int = 300, case: str = "square+arc",
          seed: int = 0, workers: int = 1, progress=None) -> TuneResult:
     from scipy.optimize import differential_evolution
@@ -153,12 +167,18 @@ def tune(params: Params, controller: str, budget: int = 300, case: str = "square
     bounds = _bounds(space)
     x0 = _to_unit(space, start)
     dims = len(space)
-    popsize = max(2, round(2 * dims) // dims)            # population = popsize * dims ~ 2 dims
-    pop = popsize * dims
-    maxiter = max(0, budget // pop - 1)
+    pop = population_for(budget)
+    maxiter = budget // pop - 1           # generations after the initial population
+    # One fixed population size for every controller, so every controller gets exactly
+    # `budget` evaluations whatever its dimension: seeded Latin hypercube, start in slot 0.
+    from scipy.stats import qmc
+    lo = np.array([b[0] for b in bounds])
+    hi = np.array([b[1] for b in bounds])
+    init = qmc.scale(qmc.LatinHypercube(d=dims, seed=seed).random(pop), lo, hi)
+    init[0] = np.clip(x0, lo, hi)
     objective = _Objective(params, controller, case, seed, space)
     start_cost = _cost_of(params, controller, case, seed)   # the actual start, unclipped
-    evaluations = [1]
+    evaluations = [pop]                    # the initial population, before any callback
 
     def callback(*_args, **_kw):
         evaluations[0] += pop
@@ -166,11 +186,11 @@ def tune(params: Params, controller: str, budget: int = 300, case: str = "square
             progress(min(evaluations[0], budget))
         return False
 
-    res = differential_evolution(objective, bounds, maxiter=maxiter, popsize=popsize, seed=seed,
-                                 x0=x0, polish=False, init="latinhypercube", tol=0.0,
+    res = differential_evolution(objective, bounds, maxiter=maxiter, seed=seed,
+                                 polish=False, init=init, tol=0.0, atol=0.0,
                                  workers=workers, updating="deferred" if workers != 1 else
                                  "immediate", callback=callback)
-    evaluations = int(res.nfev) + 1
+    evaluations = int(res.nfev)
     if res.fun < start_cost:
         values, best = _from_unit(space, res.x), float(res.fun)
     else:
