@@ -97,17 +97,17 @@ def test_hostile_plan_command_lines(tmp_path, argv):
 
 
 def test_divergence_stops_names_where_and_keeps_the_partial_record(tmp_path, monkeypatch):
-    from rnmujoco import hydraulics
-    real = hydraulics.HydraulicCylinder.step
-    state = {"n": 0}
+    from rnmujoco import simulation
+    real = simulation.ClosedLoop.advance
 
-    def faulty(self, *a):
-        state["n"] += 1
-        if state["n"] > 2000 and self.name == "DE":   # t = 1 s on the arm: the DE oil "boils"
-            self.p1_Pa = math.nan
-        return real(self, *a)
+    def faulty(self, ticks):
+        if self.k < 500:                     # run normally up to t = 0.5 s ...
+            return real(self, min(ticks, 500 - self.k))
+        if self.k == 500 and "DE" in self.plant.hydraulics:
+            self.plant.hydraulics["DE"].p1_Pa = math.nan    # ... then the DE oil "boils"
+        return real(self, ticks)
 
-    monkeypatch.setattr(hydraulics.HydraulicCylinder, "step", faulty)
+    monkeypatch.setattr(simulation.ClosedLoop, "advance", faulty)
     code, err = _run_cli(["compare", "--case", "arc", "--controllers", "pid", "--no-plots",
                           "--out", str(tmp_path)])
     assert code == 3

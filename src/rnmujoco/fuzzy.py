@@ -120,39 +120,18 @@ def reference_compute(system, **inputs) -> dict[str, np.ndarray]:
 
 # --- compiled surfaces ---------------------------------------------------------------------
 class GridSurface3:
-    """Trilinear interpolation of values on a regular grid over [lo, hi]^3 (inputs clipped)."""
+    """Trilinear interpolation of values on a regular grid over [lo, hi]^3 (inputs clipped);
+    compiled (:func:`rnmujoco.kernels.grid3`)."""
 
     def __init__(self, values: np.ndarray, lo: float, hi: float):
         self.values = np.ascontiguousarray(values, dtype=float)
         self.n = values.shape[0]
         self.lo, self.hi = float(lo), float(hi)
-        self._scale = (self.n - 1) / (self.hi - self.lo)
-        self._flat = self.values.ravel().tolist()
+        self.flat = self.values.ravel()
 
     def __call__(self, x: float, y: float, z: float) -> float:
-        n1 = self.n - 1
-        s, lo = self._scale, self.lo
-        fx = (min(max(x, self.lo), self.hi) - lo) * s
-        fy = (min(max(y, self.lo), self.hi) - lo) * s
-        fz = (min(max(z, self.lo), self.hi) - lo) * s
-        i = min(int(fx), n1 - 1)
-        j = min(int(fy), n1 - 1)
-        k = min(int(fz), n1 - 1)
-        tx, ty, tz = fx - i, fy - j, fz - k
-        v, n = self._flat, self.n
-        b = (i * n + j) * n + k
-        c000, c001 = v[b], v[b + 1]
-        c010, c011 = v[b + n], v[b + n + 1]
-        b += n * n
-        c100, c101 = v[b], v[b + 1]
-        c110, c111 = v[b + n], v[b + n + 1]
-        c00 = c000 + (c001 - c000) * tz
-        c01 = c010 + (c011 - c010) * tz
-        c10 = c100 + (c101 - c100) * tz
-        c11 = c110 + (c111 - c110) * tz
-        c0 = c00 + (c01 - c00) * ty
-        c1 = c10 + (c11 - c10) * ty
-        return c0 + (c1 - c0) * tx
+        from .kernels import grid3
+        return grid3(self.flat, self.n, self.lo, self.hi, float(x), float(y), float(z))
 
     def evaluate(self, x, y, z) -> np.ndarray:
         """Vectorised version (for tests and batches)."""
@@ -164,7 +143,8 @@ class GridSurface3:
 
 
 class GridSurface2:
-    """Bilinear interpolation of several outputs on a regular grid over [lo, hi]^2."""
+    """Bilinear interpolation of several outputs on a regular grid over [lo, hi]^2; compiled
+    (:func:`rnmujoco.kernels.grid2`)."""
 
     def __init__(self, values: np.ndarray, lo: float, hi: float):
         # values: (n, n, n_out)
@@ -172,28 +152,13 @@ class GridSurface2:
         self.n = values.shape[0]
         self.n_out = values.shape[2]
         self.lo, self.hi = float(lo), float(hi)
-        self._scale = (self.n - 1) / (self.hi - self.lo)
-        self._flat = self.values.ravel().tolist()
+        self.flat = self.values.ravel()
+        self._out = np.zeros(self.n_out)
 
     def __call__(self, x: float, y: float) -> tuple[float, ...]:
-        n1 = self.n - 1
-        s, lo = self._scale, self.lo
-        fx = (min(max(x, self.lo), self.hi) - lo) * s
-        fy = (min(max(y, self.lo), self.hi) - lo) * s
-        i = min(int(fx), n1 - 1)
-        j = min(int(fy), n1 - 1)
-        tx, ty = fx - i, fy - j
-        m, v, n = self.n_out, self._flat, self.n
-        b00 = (i * n + j) * m
-        b01 = b00 + m
-        b10 = b00 + n * m
-        b11 = b10 + m
-        out = []
-        for q in range(m):
-            c0 = v[b00 + q] + (v[b01 + q] - v[b00 + q]) * ty
-            c1 = v[b10 + q] + (v[b11 + q] - v[b10 + q]) * ty
-            out.append(c0 + (c1 - c0) * tx)
-        return tuple(out)
+        from .kernels import grid2
+        grid2(self.flat, self.n, self.n_out, self.lo, self.hi, float(x), float(y), self._out)
+        return tuple(float(v) for v in self._out)
 
 
 def _cache_dir() -> Path:

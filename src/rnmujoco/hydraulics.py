@@ -20,12 +20,18 @@ Per cylinder (SPEC §2, paper eqs 10-15), with y the rod position (0 = fully ret
 The pressure ODE is stiff (be/V ~ 6e11 Pa/m^3); it is sub-stepped inside each MuJoCo step so that
 its explicit update stays well inside its stability limit, with ẏ held from the step start
 (semi-implicit coupling: pressures from the new velocity, force from the new pressures).
+
+The arithmetic is compiled (:func:`rnmujoco.kernels.cylinder_step`); this class holds one
+cylinder's parameter and state arrays and names their entries.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
+
+from . import kernels as K
 from .errors import DivergenceError
 from .params import HydraulicParams
 
@@ -81,12 +87,14 @@ def equilibrium_pressures(p: HydraulicParams, force_N: float) -> tuple[float, fl
 class HydraulicCylinder:
     """One valve + asymmetric cylinder. Call :meth:`step` once per MuJoCo step.
 
-    Readable after each step: ``p1_Pa``, ``p2_Pa``, ``current_mA`` (spool, after lag),
-    ``q1_m3_s`` (valve flow into the cap side), ``q2_m3_s`` (valve flow out of the rod side),
-    ``leak_m3_s``, ``force_N``, the relieved volume ``relief_volume_m3`` and the energy account
-    ``energy`` (see :meth:`stored_energy_J`): supply minus tank, throttling in the lands, piston
-    leakage, rod work F·ẏ, and the moving-boundary term ẏ (A1 P1^2 - A2 P2^2)/(2 be). They balance:
-    supply = throttle + leakage + rod work + change of stored energy - boundary term (+ relief).
+    Readable (and settable) after each step: ``p1_Pa``, ``p2_Pa``, ``current_mA`` (spool, after
+    lag), ``q1_m3_s`` (valve flow into the cap side), ``q2_m3_s`` (valve flow out of the rod
+    side), ``leak_m3_s``, ``force_N``, the relieved volume ``relief_volume_m3`` and the energy
+    account ``energy`` (see :meth:`stored_energy_J`): supply minus tank, throttling in the lands,
+    piston leakage, rod work F·ẏ, and the moving-boundary term ẏ (A1 P1^2 - A2 P2^2)/(2 be).
+    They balance: supply = throttle + leakage + rod work + change of stored energy - boundary
+    term (+ relief). ``hp`` and ``hs`` are the parameter and state rows (layouts in
+    :mod:`.kernels`); a plant may rebind them to rows of its own arrays (:meth:`bind`).
     """
 
     def __init__(self, params: HydraulicParams, stroke_m: float, name: str = "cylinder",
@@ -104,34 +112,61 @@ class HydraulicCylinder:
         self.ctp = p.leakage_m3_s_Pa if leakage else 0.0
         self.v01 = p.dead_volume_cap_m3
         self.v02 = p.dead_volume_rod_m3
-        self.ka = p.amplifier_gain_mA_V
-        self.i_max = p.current_limit_mA
-        self.tau = p.valve_time_constant_s
-        self.dp_cr2 = p.laminar_transition_Pa ** 2
         # flow per mA per sqrt(Pa):  Q = k_flow * i * regroot(dp)
         self.k_flow = (p.discharge_coefficient * p.area_gradient_m
                        * valve_spool_gain_m_per_mA(p) * math.sqrt(2.0 / p.oil_density_kg_m3))
+        hp = np.zeros(K.N_HP)
+        hp[[K.H_A1, K.H_A2, K.H_BETA, K.H_PS, K.H_PT, K.H_RELIEF, K.H_CTP, K.H_V01, K.H_V02,
+            K.H_KA, K.H_IMAX, K.H_TAU, K.H_DPCR2, K.H_KFLOW, K.H_STROKE]] = (
+            self.a1, self.a2, self.beta, self.ps, self.pt, self.p_relief, self.ctp, self.v01,
+            self.v02, p.amplifier_gain_mA_V, p.current_limit_mA, p.valve_time_constant_s,
+            p.laminar_transition_Pa ** 2, self.k_flow, self.stroke_m)
+        self.hp = hp
+        self.hs = np.zeros(K.N_HS)
         self.reset()
+
+    def bind(self, hp_row: np.ndarray, hs_row: np.ndarray) -> None:
+        """Move parameters and state into the given rows (views into a plant's arrays)."""
+        hp_row[:] = self.hp
+        hs_row[:] = self.hs
+        self.hp, self.hs = hp_row, hs_row
 
     # ------------------------------------------------------------------ state
     def reset(self, p1_Pa: float | None = None, p2_Pa: float | None = None,
               current_mA: float = 0.0) -> None:
         if p1_Pa is None or p2_Pa is None:
             p1_Pa, p2_Pa = equilibrium_pressures(self.params, 0.0)
+        self.hs[:] = 0.0
         self.p1_Pa = float(p1_Pa)
         self.p2_Pa = float(p2_Pa)
         self.current_mA = float(current_mA)
-        self.q1_m3_s = self.q2_m3_s = self.leak_m3_s = 0.0
         self.force_N = self.p1_Pa * self.a1 - self.p2_Pa * self.a2
-        self.relief_volume_m3 = 0.0
-        self.energy = dict.fromkeys(("supply_J", "throttle_J", "leakage_J", "rod_work_J",
-                                     "boundary_J"), 0.0)
-        self._dt_cached = None
 
     def hold(self, force_N: float) -> None:
         """Set pressures that hold ``force_N`` at rest (initial condition)."""
         p1, p2 = equilibrium_pressures(self.params, force_N)
         self.reset(p1, p2)
+
+    def _field(index):  # noqa: N805  (a property factory used in the class body)
+        return property(lambda self: float(self.hs[index]),
+                        lambda self, v: self.hs.__setitem__(index, v))
+
+    p1_Pa = _field(K.S_P1)
+    p2_Pa = _field(K.S_P2)
+    current_mA = _field(K.S_I)
+    q1_m3_s = _field(K.S_Q1)
+    q2_m3_s = _field(K.S_Q2)
+    leak_m3_s = _field(K.S_QL)
+    force_N = _field(K.S_F)
+    relief_volume_m3 = _field(K.S_RELIEF)
+    del _field
+
+    @property
+    def energy(self) -> dict[str, float]:
+        hs = self.hs
+        return {"supply_J": float(hs[K.S_ESUP]), "throttle_J": float(hs[K.S_ETHR]),
+                "leakage_J": float(hs[K.S_ELEAK]), "rod_work_J": float(hs[K.S_EROD]),
+                "boundary_J": float(hs[K.S_EBND])}
 
     def stored_energy_J(self, y_m: float) -> float:
         """Compression energy of both chambers, sum of V P^2 / (2 be), at rod position y."""
@@ -141,88 +176,16 @@ class HydraulicCylinder:
         return (v1 * self.p1_Pa ** 2 + v2 * self.p2_Pa ** 2) / (2.0 * self.beta)
 
     # ------------------------------------------------------------------ physics
-    def _substeps(self, dt: float) -> int:
-        """Sub-steps keeping the explicit pressure update at <= 0.3 of its stability limit:
-        the fastest pressure mode is be/Vmin (Ctp + valve slope at dp = 0)."""
-        if self._dt_cached != dt:
-            v_min = min(self.v01, self.v02)
-            slope = self.k_flow * self.i_max / self.dp_cr2 ** 0.25
-            rate = self.beta / v_min * (2.0 * self.ctp + slope)
-            self._n_sub = max(1, math.ceil(dt * rate / 0.6))
-            self._dt_cached = dt
-        return self._n_sub
+    def substeps(self, dt: float) -> int:
+        """Explicit pressure sub-steps per MuJoCo step of ``dt`` (<= 0.3 of the stability
+        limit of the fastest pressure mode, be/Vmin (2 Ctp + valve slope at dp = 0))."""
+        return int(K.hydraulic_substeps(self.hp, dt))
 
     def step(self, u_V: float, y_m: float, ydot_m_s: float, dt: float) -> float:
         """Advance the valve and both chamber pressures by ``dt`` with the rod at y, moving at
         ẏ; return the new rod force [N]."""
-        # signal chain: controller volts -> amplifier mA -> saturated solenoid current -> spool
-        i_cmd = self.ka * u_V
-        if i_cmd > self.i_max:
-            i_cmd = self.i_max
-        elif i_cmd < -self.i_max:
-            i_cmd = -self.i_max
-        if self.tau > 0.0:
-            self.current_mA += (i_cmd - self.current_mA) * (1.0 - math.exp(-dt / self.tau))
-        else:
-            self.current_mA = i_cmd
-        i = self.current_mA
-
-        y = min(max(y_m, 0.0), self.stroke_m)  # volumes at the stop, however deep the contact
-        v1 = self.v01 + self.a1 * y
-        v2 = self.v02 + self.a2 * (self.stroke_m - y)
-        c1 = self.beta / v1
-        c2 = self.beta / v2
-        a1v = self.a1 * ydot_m_s
-        a2v = self.a2 * ydot_m_s
-        n = self._substeps(dt)
-        h = dt / n
-        p1, p2 = self.p1_Pa, self.p2_Pa
-        ps, pt, kf, cr2, ctp = self.ps, self.pt, self.k_flow * i, self.dp_cr2, self.ctp
-        relief = 0.0
-        e_sup = e_thr = e_leak = e_rod = e_bnd = 0.0
-        half_beta = 0.5 / self.beta
-        for _ in range(n):
-            if i >= 0.0:
-                d1 = ps - p1
-                d2 = p2 - pt
-            else:
-                d1 = p1 - pt
-                d2 = ps - p2
-            q1 = kf * d1 / (d1 * d1 + cr2) ** 0.25
-            q2 = kf * d2 / (d2 * d2 + cr2) ** 0.25
-            ql = ctp * (p1 - p2)
-            # energy bookkeeping over this sub-step (pressures at its start): supply in, tank
-            # out, the two lands' throttling, piston leakage, rod work, moving-boundary term
-            if i >= 0.0:
-                e_sup += (ps * q1 - pt * q2) * h
-            else:
-                e_sup += (-ps * q2 + pt * q1) * h
-            e_thr += (d1 * q1 + d2 * q2) * (h if i >= 0.0 else -h)  # |dp Q| per land
-            e_leak += ql * (p1 - p2) * h
-            e_rod += (p1 * a1v - p2 * a2v) * h
-            e_bnd += (a1v * p1 * p1 - a2v * p2 * p2) * half_beta * h
-            p1 += h * c1 * (q1 - a1v - ql)
-            p2 += h * c2 * (-q2 + a2v + ql)
-            if p1 > self.p_relief:
-                relief += (p1 - self.p_relief) / c1
-                p1 = self.p_relief
-            elif p1 < pt:
-                p1 = pt
-            if p2 > self.p_relief:
-                relief += (p2 - self.p_relief) / c2
-                p2 = self.p_relief
-            elif p2 < pt:
-                p2 = pt
-        if not (math.isfinite(p1) and math.isfinite(p2)):
+        f = K.cylinder_step(self.hp, self.hs, u_V, y_m, ydot_m_s, dt, self.substeps(dt))
+        if not (math.isfinite(self.p1_Pa) and math.isfinite(self.p2_Pa)):
             raise DivergenceError(f"cylinder {self.name}: chamber pressure became non-finite",
                                   time_s=math.nan, cylinder=self.name, quantity="pressure")
-        self.p1_Pa, self.p2_Pa = p1, p2
-        self.q1_m3_s, self.q2_m3_s, self.leak_m3_s = q1, q2, ql
-        self.relief_volume_m3 += relief
-        self.energy["supply_J"] += e_sup
-        self.energy["throttle_J"] += e_thr
-        self.energy["leakage_J"] += e_leak
-        self.energy["rod_work_J"] += e_rod
-        self.energy["boundary_J"] += e_bnd
-        self.force_N = p1 * self.a1 - p2 * self.a2
-        return self.force_N
+        return f

@@ -131,8 +131,8 @@ def _branches(geo: ArmGeometry, home_qpos: np.ndarray) -> tuple[float, float, fl
 @lru_cache(maxsize=1)
 def kinematics() -> Kinematics:
     """Kinematics of ``models/roughneck.xml`` (branches taken from its ``home`` keyframe)."""
-    from .model import ARM_XML, _arm_model_cached
-    m = _arm_model_cached(str(ARM_XML))
+    from .model import ARM_XML, _compiled
+    m = _compiled(str(ARM_XML))
     geo = arm_geometry()
     kin = Kinematics(geo, *_branches(geo, m.key("home").qpos))
     _check_monotonic(kin)

@@ -7,6 +7,7 @@ so kinematics and MuJoCo cannot disagree.
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 from dataclasses import dataclass
@@ -106,19 +107,21 @@ def arm_geometry_from_model(m: mujoco.MjModel) -> ArmGeometry:
 
 
 @lru_cache(maxsize=4)
-def _arm_model_cached(path: str) -> mujoco.MjModel:
+def _compiled(path: str) -> mujoco.MjModel:
+    """The pristine compiled model of an MJCF file (never modified: callers copy it)."""
     return mujoco.MjModel.from_xml_path(path)
 
 
 def arm_geometry(path: str | Path = ARM_XML) -> ArmGeometry:
     """The arm geometry of ``roughneck.xml`` (compiled once, cached)."""
-    return arm_geometry_from_model(_arm_model_cached(str(path)))
+    return arm_geometry_from_model(_compiled(str(path)))
 
 
 def load_arm(timestep_s: float, clamp_head_load_kg: float,
              path: str | Path = ARM_XML) -> tuple[mujoco.MjModel, mujoco.MjData]:
-    """A fresh arm model and data at the ``home`` keyframe with the given load at J."""
-    m = mujoco.MjModel.from_xml_path(str(path))
+    """A fresh arm model and data at the ``home`` keyframe with the given load at J (a copy of
+    the model compiled once per process: compiling costs 20 ms, copying 3 ms)."""
+    m = copy.copy(_compiled(str(path)))
     m.opt.timestep = timestep_s
     d = mujoco.MjData(m)
     set_clamp_head_load(m, d, clamp_head_load_kg)
@@ -141,7 +144,7 @@ def set_clamp_head_load(m: mujoco.MjModel, d: mujoco.MjData, load_kg: float) -> 
 
 def clamp_head_structure_kg(path: str | Path = ARM_XML) -> float:
     """Mass of the clamp head itself (without the load), as written in the MJCF."""
-    m = _arm_model_cached(str(path))
+    m = _compiled(str(path))
     return float(m.body_mass[m.body("clamp_head").id])
 
 
@@ -151,7 +154,7 @@ def load_bench(cylinder: str, timestep_s: float, mass_kg: float, damping_N_s_m: 
     if cylinder not in CYLINDERS:
         raise ParameterError(f"cylinder = {cylinder!r} is not known; allowed: AC, DE")
     geo = arm_geometry()
-    m = mujoco.MjModel.from_xml_path(str(path))
+    m = copy.copy(_compiled(str(path)))
     m.opt.timestep = timestep_s
     j = m.joint("rod").id
     m.jnt_range[j] = (0.0, geo.stroke_m(cylinder))

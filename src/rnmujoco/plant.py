@@ -14,11 +14,11 @@ added force, viscous friction as MuJoCo damping.
 
 from __future__ import annotations
 
-import math
 
 import mujoco
 import numpy as np
 
+from . import kernels as K
 from .errors import DivergenceError
 from .hydraulics import HydraulicCylinder
 from .kinematics import kinematics
@@ -27,10 +27,10 @@ from .params import Params
 
 __all__ = ["BenchPlant", "ArmPlant", "Plant"]
 
-_BAD_WARNINGS = tuple(int(w) for w in (
+_BAD_WARNINGS = np.array([int(w) for w in (
     mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
     mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_CNSTRFULL,
-    mujoco.mjtWarning.mjWARN_INERTIA))
+    mujoco.mjtWarning.mjWARN_INERTIA)], dtype=np.int64)
 
 
 def _friction_on(params: Params, friction: bool | None) -> bool:
@@ -53,26 +53,69 @@ class Plant:
     def dt(self) -> float:
         return float(self.m.opt.timestep)
 
+    def _setup_arrays(self, cylinders, pos_src, vel_src, pos_index, pos_offset, act, load_act):
+        """The arrays the compiled kernels read: hydraulic parameter/state rows (the
+        HydraulicCylinder objects are rebound to them), friction, where each rod's position and
+        velocity are in MjData, which actuators take the forces."""
+        n = len(cylinders)
+        self.hp = np.zeros((n, K.N_HP))
+        self.hs = np.zeros((n, K.N_HS))
+        for i, name in enumerate(cylinders):
+            self.hydraulics[name].bind(self.hp[i], self.hs[i])
+        if self.friction is not None:
+            f = self.friction
+            self.hp[:, [K.H_FRIC, K.H_FS, K.H_FC, K.H_VS]] = (
+                1.0, f.breakaway_N, f.coulomb_N, f.stribeck_velocity_m_s)
+        self.nsub = np.array([c.substeps(self.dt) for c in self.hydraulics.values()],
+                             dtype=np.int64)
+        self.pos_src, self.vel_src = pos_src, vel_src
+        self.pidx = np.array(pos_index, dtype=np.int64)
+        self.poff = np.array(pos_offset, dtype=float)
+        self.act = np.array(act, dtype=np.int64)
+        self.load_act = np.array(load_act, dtype=np.int64)
+        self.warnings = self.d.warning.number        # a live view of the warning counters
+        self._u = np.zeros(n)
+        self._fl = np.zeros(n)
+
+    def _apply(self, commands_V, loads_N) -> None:
+        """Hydraulics of one physics step between mj_step1 and mj_step2."""
+        u, fl = self._u, self._fl
+        u[:] = commands_V
+        fl[:] = 0.0 if loads_N is None else loads_N
+        K.apply_forces(self.hp, self.hs, self.nsub, u, self.pos_src, self.vel_src, self.pidx,
+                       self.poff, self.act, self.load_act, fl, self.d.ctrl, self.dt)
+
     def check(self) -> None:
         """Raise DivergenceError on a non-finite state, pressures out of range or a MuJoCo
         warning."""
-        t = self.time_s
-        warnings = self.d.warning
-        for w in _BAD_WARNINGS:
-            if warnings[w].number:
-                raise DivergenceError(
-                    f"t = {t:.4f} s: MuJoCo warning {mujoco.mjtWarning(w).name} "
-                    f"(arm state became unphysical)", time_s=t, quantity=mujoco.mjtWarning(w).name)
-        if not math.isfinite(float(self.d.qpos.sum() + self.d.qvel.sum())):
-            raise DivergenceError(f"t = {t:.4f} s: non-finite joint state", time_s=t,
-                                  quantity="qpos/qvel")
-        for name, cyl in self.hydraulics.items():
-            for q, p in (("p1", cyl.p1_Pa), ("p2", cyl.p2_Pa)):
-                if not (cyl.pt - 1.0 <= p <= cyl.p_relief + 1.0):
-                    raise DivergenceError(
-                        f"t = {t:.4f} s: cylinder {name} pressure {q} = {p / 1e6:.3f} MPa outside "
-                        f"[tank {cyl.pt / 1e6:g}, relief {cyl.p_relief / 1e6:g}] MPa",
-                        time_s=t, cylinder=name, quantity=q)
+        status = np.zeros(4, dtype=np.int64)
+        K.check_state(self.hp, self.hs, self.d.qpos, self.d.qvel, self.warnings, _BAD_WARNINGS,
+                      status)
+        raise_status(self, status)
+
+
+def raise_status(plant: Plant, status: np.ndarray, time_s: float | None = None) -> None:
+    """Turn a kernel status row (code, tick, cylinder or warning, pressure) into the
+    DivergenceError that names the time, the cylinder and the quantity; nothing if OK."""
+    code = int(status[0])
+    if code == K.OK:
+        return
+    t = plant.time_s if time_s is None else time_s
+    if code == K.BAD_WARNING:
+        w = mujoco.mjtWarning(int(status[2]))
+        raise DivergenceError(f"t = {t:.4f} s: MuJoCo warning {w.name} (arm state became "
+                              f"unphysical)", time_s=t, quantity=w.name)
+    if code == K.BAD_STATE:
+        raise DivergenceError(f"t = {t:.4f} s: non-finite joint state", time_s=t,
+                              quantity="qpos/qvel")
+    name = plant.cylinders[int(status[2])]
+    cyl = plant.hydraulics[name]
+    q = ("p1", "p2")[int(status[3])]
+    p = cyl.p1_Pa if q == "p1" else cyl.p2_Pa
+    raise DivergenceError(
+        f"t = {t:.4f} s: cylinder {name} pressure {q} = {p / 1e6:.3f} MPa outside "
+        f"[tank {cyl.pt / 1e6:g}, relief {cyl.p_relief / 1e6:g}] MPa",
+        time_s=t, cylinder=name, quantity=q)
 
 
 def stribeck_extra_force(friction, v: float) -> float:
@@ -81,9 +124,10 @@ def stribeck_extra_force(friction, v: float) -> float:
     break-away to the Coulomb level, F = -[Fc + (Fs - Fc) exp(-(v/vs)^2)] sign(v); so add
     (Fs - Fc)(1 - exp(-(v/vs)^2)) along the motion (tanh: a smooth sign). Viscous friction is
     MuJoCo damping."""
-    x = v / friction.stribeck_velocity_m_s
-    return ((friction.breakaway_N - friction.coulomb_N) * (1.0 - math.exp(-x * x))
-            * math.tanh(v / 1e-4))
+    hp = np.zeros(K.N_HP)
+    hp[[K.H_FS, K.H_FC, K.H_VS]] = (friction.breakaway_N, friction.coulomb_N,
+                                    friction.stribeck_velocity_m_s)
+    return float(K.stribeck_extra_force(hp, float(v)))
 
 
 class BenchPlant(Plant):
@@ -109,6 +153,8 @@ class BenchPlant(Plant):
         self._act = self.m.actuator("cylinder").id
         self._load_act = self.m.actuator("load").id
         self.load_N = {cylinder: 0.0}
+        self._setup_arrays(self.cylinders, self.d.qpos, self.d.qvel, [0], [0.0], [self._act],
+                           [self._load_act])
 
     def stroke_m(self, name: str) -> float:
         return self._stroke
@@ -132,11 +178,7 @@ class BenchPlant(Plant):
         fl = 0.0 if loads_N is None else (loads_N if np.isscalar(loads_N) else loads_N[0])
         m, d = self.m, self.d
         mujoco.mj_step1(m, d)
-        force = self._cyl.step(u, d.qpos[0], d.qvel[0], m.opt.timestep)
-        if self.friction is not None:
-            force += stribeck_extra_force(self.friction, d.qvel[0])
-        d.ctrl[self._act] = force
-        d.ctrl[self._load_act] = -fl
+        self._apply(u, fl)
         self.load_N[self.name] = fl
         mujoco.mj_step2(m, d)
 
@@ -167,6 +209,8 @@ class ArmPlant(Plant):
         self._lmin = [self.kin.geo.min_length_m(n) for n in CYLINDERS]
         self._cyls = [self.hydraulics[n] for n in CYLINDERS]
         self.load_N = {n: 0.0 for n in CYLINDERS}
+        self._setup_arrays(CYLINDERS, self.d.ten_length, self.d.ten_velocity, self._ten,
+                           self._lmin, self._act, [-1, -1])
         self.reset()
 
     def stroke_m(self, name: str) -> float:
@@ -233,13 +277,6 @@ class ArmPlant(Plant):
         """One MuJoCo step with both valve commands [V] (AC, DE). The arm's load is its weight and
         inertia through MuJoCo; ``loads_N`` is ignored."""
         m, d = self.m, self.d
-        dt = m.opt.timestep
         mujoco.mj_step1(m, d)
-        ten_l, ten_v, ctrl = d.ten_length, d.ten_velocity, d.ctrl
-        for k in (0, 1):
-            t = self._ten[k]
-            force = self._cyls[k].step(commands_V[k], ten_l[t] - self._lmin[k], ten_v[t], dt)
-            if self.friction is not None:
-                force += stribeck_extra_force(self.friction, ten_v[t])
-            ctrl[self._act[k]] = force
+        self._apply(commands_V, None)
         mujoco.mj_step2(m, d)

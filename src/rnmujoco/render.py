@@ -140,9 +140,9 @@ def run_demo(params, controllers: list[str], load_kg: float, out: Path, width: i
     from .runner import make_loop
     from .scenarios import make_scenario
 
-    from .model import ARM_XML, _arm_model_cached
+    from .model import ARM_XML, _compiled
     grid = len(controllers) > 1
-    check_video_size(_arm_model_cached(str(ARM_XML)), width, height, grid)  # before any work
+    check_video_size(_compiled(str(ARM_XML)), width, height, grid)  # before any work
     scenario = make_scenario("arc", None, params.simulation.control_period_s, 0, load_kg)
     loops = [make_loop(scenario, c, params) for c in controllers]
     pw, ph = (width // 2, height // 2) if grid else (width, height)

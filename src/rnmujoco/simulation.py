@@ -1,10 +1,15 @@
 """Closed-loop simulation: controllers at the control rate around a plant stepped at the physics
 rate, everything recorded at the control rate (1 kHz by default).
 
-Per control tick k (t = k Tc): read each cylinder's rod position, compute u from the reference
-at t, hold u for Tc / dt physics steps (zero-order hold, like a real servo card), with the load
-of the scenario applied over the tick. A run that leaves its physical range stops with
-:class:`DivergenceError`, which carries the recording up to that moment (marked incomplete).
+Per control tick k (t = k Tc): ``mj_step1`` (rod positions and velocities at t), read each
+cylinder's rod position, compute u from the reference at t, hold u for Tc / dt physics steps
+(zero-order hold, like a real servo card), with the load of the scenario applied over the tick.
+A run that leaves its physical range stops with :class:`DivergenceError`, which carries the
+recording up to that moment (marked incomplete).
+
+The ticks run in compiled code (:func:`rnmujoco.kernels.run_ticks`, which calls MuJoCo's
+``mj_step1``/``mj_step2`` itself), a stretch at a time; the controller and hydraulic objects
+share their state arrays with it, so they show the current state between stretches.
 """
 
 from __future__ import annotations
@@ -14,9 +19,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import kernels as K
 from .controllers import Controller
 from .errors import DivergenceError
-from .plant import Plant
+from .plant import _BAD_WARNINGS, Plant, raise_status
 
 __all__ = ["Recording", "ClosedLoop", "simulate", "run_loop", "QUANTITIES"]
 
@@ -49,8 +55,9 @@ class Recording:
 
 
 class ClosedLoop:
-    """A closed loop advanced one control tick at a time (``step``), so that several loops can
-    run in lockstep (the 2 x 2 demo). ``simulate`` runs one to the end."""
+    """A closed loop advanced one control tick at a time (``step``) or a stretch of ticks
+    (``advance``), so that several loops can run in lockstep (the 2 x 2 demo). ``simulate``
+    runs one to the end."""
 
     def __init__(self, plant: Plant, controllers: Mapping[str, Controller],
                  reference_m: Mapping[str, np.ndarray], reference_vel_m_s: Mapping[str, np.ndarray],
@@ -58,71 +65,93 @@ class ClosedLoop:
                  record_terms: bool = True):
         self.plant = plant
         self.controllers = controllers
-        self.ref = reference_m
-        self.ref_vel = reference_vel_m_s
         self.tc = control_period_s
-        self.load = load_N
         self.cyls = tuple(controllers)
+        if self.cyls != tuple(plant.cylinders):
+            raise ValueError(f"controllers {self.cyls} must be the plant's cylinders "
+                             f"{plant.cylinders}, in order")
         self.n = len(next(iter(reference_m.values())))
         self.n_sub = int(round(control_period_s / plant.dt))
         if self.n_sub < 1 or abs(self.n_sub * plant.dt - control_period_s) > 1e-12:
             raise ValueError("control period must be a whole number of physics steps")
         self.t = np.arange(self.n) * control_period_s
-        self.data = {c: {q: np.full(self.n, np.nan) for q in QUANTITIES} for c in self.cyls}
+        nc = len(self.cyls)
+        self.ref = np.array([reference_m[c] for c in self.cyls], dtype=float)
+        self.ref_vel = np.array([reference_vel_m_s[c] for c in self.cyls], dtype=float)
+        self.has_load = load_N is not None
+        self.load = (np.array([load_N.get(c, np.zeros(self.n)) for c in self.cyls], dtype=float)
+                     if self.has_load else np.zeros((nc, 1)))
+        self.rec = np.full((nc, len(QUANTITIES), self.n), np.nan)
         self.record_terms = record_terms
-        self.terms = ({c: {k: np.full(self.n, np.nan) for k in controllers[c].terms}
-                       for c in self.cyls} if record_terms else {})
-        for c in self.cyls:
-            controllers[c].reset(plant.position_m(c))
-        self.index = [plant.cylinders.index(c) for c in self.cyls]
-        self.u = [0.0] * len(plant.cylinders)
-        self.loads = [0.0] * len(plant.cylinders)
-        self.arm_loads = hasattr(plant, "gravity_load_forces") and load_N is None
+        self.kinds = np.array([controllers[c].kind for c in self.cyls], dtype=np.int64)
+        self.cp = np.zeros((nc, K.N_CP))
+        self.cs = np.zeros((nc, K.N_CS))
+        self.term_rec = np.full((nc, K.N_CS, self.n if record_terms else 1), np.nan)
+        grids = [controllers[c].surfaces() for c in self.cyls]
+        self.g3, self.g3n = max((g[:2] for g in grids), key=lambda g: g[1])
+        self.g2, self.g2n = max((g[2:] for g in grids), key=lambda g: g[1])
+        for i, c in enumerate(self.cyls):
+            ctl = controllers[c]
+            ctl.check_dt(control_period_s)
+            ctl.reset(plant.position_m(c))
+            ctl.bind(self.cp[i], self.cs[i])
+        self.arm = hasattr(plant, "gravity_load_forces") and load_N is None
+        self.u = plant._u
+        self.fl = plant._fl
+        self.status = np.zeros(4, dtype=np.int64)
+        self._fn = K.mujoco_step_addresses()
         self.k = 0
 
     @property
     def done(self) -> bool:
         return self.k >= self.n
 
+    @property
+    def data(self) -> dict[str, dict[str, np.ndarray]]:
+        return {c: {q: self.rec[i, j] for j, q in enumerate(QUANTITIES)}
+                for i, c in enumerate(self.cyls)}
+
+    @property
+    def terms(self) -> dict[str, dict[str, np.ndarray]]:
+        if not self.record_terms:
+            return {}
+        return {c: {name: self.term_rec[i, j] for name, j in
+                    self.controllers[c].term_index.items()} for i, c in enumerate(self.cyls)}
+
+    def advance(self, ticks: int) -> None:
+        """Up to ``ticks`` control ticks: measure, control, record, hold u over the physics
+        steps. Raises DivergenceError (with ``.recording``, marked incomplete) if the plant
+        leaves its physical range."""
+        p, d = self.plant, self.plant.d
+        k1 = min(self.n, self.k + ticks)
+        m = p.m
+        act_moment = d.actuator_moment if self.arm else np.zeros(1)
+        ints = np.zeros(1, dtype=np.int64)
+        k = K.run_ticks(
+            self.k, k1, self.n_sub, p.dt, self.tc, self._fn[0], self._fn[1], m._address,
+            d._address, self.kinds, self.cp, self.cs, self.g3, self.g3n, self.g2, self.g2n,
+            self.ref, self.ref_vel, self.load, self.has_load, p.pos_src, p.vel_src, p.pidx,
+            p.poff, p.act, p.load_act, d.ctrl, p.hp, p.hs, p.nsub, self.u, self.fl, self.arm,
+            d.qfrc_bias, act_moment, d.moment_rownnz if self.arm else ints,
+            d.moment_rowadr if self.arm else ints, d.moment_colind if self.arm else ints,
+            d.qpos, d.qvel, p.warnings, _BAD_WARNINGS, self.rec, self.term_rec,
+            self.record_terms, self.status)
+        for i, c in enumerate(self.cyls):
+            p.load_N[c] = float(self.fl[i])
+        self.k = k
+        if self.status[0] != K.OK:
+            try:
+                raise_status(p, self.status)
+            except DivergenceError as exc:
+                where = f" (cylinder {exc.cylinder})" if exc.cylinder else ""
+                exc.recording = Recording(
+                    self.t, self.data, self.terms, complete=False,
+                    error=f"diverged at t = {p.time_s:.4f} s{where}: {exc}").truncated(k)
+                raise
+
     def step(self) -> None:
-        """One control tick: measure, control, record, then hold u over the physics steps.
-        Raises DivergenceError (with ``.recording``, marked incomplete) if the plant leaves
-        its physical range."""
-        k, plant = self.k, self.plant
-        if self.arm_loads:
-            plant.load_N.update(zip(plant.cylinders, plant.gravity_load_forces()))
-        hyd = plant.hydraulics
-        for c, i in zip(self.cyls, self.index):
-            y = plant.position_m(c)
-            u = self.u[i] = self.controllers[c](self.ref[c][k], y, self.tc)
-            if self.load is not None and c in self.load:
-                self.loads[i] = self.load[c][k]
-            rec = self.data[c]
-            cyl = hyd[c]
-            rec["ref_m"][k] = self.ref[c][k]
-            rec["pos_m"][k] = y
-            rec["vel_m_s"][k] = plant.velocity_m_s(c)
-            rec["ref_vel_m_s"][k] = self.ref_vel[c][k]
-            rec["u_V"][k] = u
-            rec["p1_Pa"][k] = cyl.p1_Pa
-            rec["p2_Pa"][k] = cyl.p2_Pa
-            rec["force_N"][k] = cyl.force_N
-            rec["load_N"][k] = self.loads[i] if self.load is not None else plant.load_N[c]
-            if self.record_terms:
-                tt = self.terms[c]
-                for name, value in self.controllers[c].terms.items():
-                    tt[name][k] = value
-        try:
-            for _ in range(self.n_sub):
-                plant.step(self.u, self.loads)
-            plant.check()
-        except DivergenceError as exc:
-            where = f" (cylinder {exc.cylinder})" if exc.cylinder else ""
-            exc.recording = Recording(
-                self.t, self.data, self.terms, complete=False,
-                error=f"diverged at t = {plant.time_s:.4f} s{where}: {exc}").truncated(k + 1)
-            raise
-        self.k = k + 1
+        """One control tick (see :meth:`advance`)."""
+        self.advance(1)
 
     def recording(self) -> Recording:
         rec = Recording(self.t, self.data, self.terms)
@@ -143,7 +172,7 @@ def simulate(plant: Plant, controllers: Mapping[str, Controller],
 def run_loop(loop: ClosedLoop, progress: Callable[[int], None] | None = None) -> Recording:
     """Step ``loop`` to its end (``progress(k)`` every 1000 ticks) and return its recording."""
     while not loop.done:
-        loop.step()
-        if progress is not None and loop.k % 1000 == 0:
+        loop.advance(1000)
+        if progress is not None:
             progress(loop.k)
     return loop.recording()

@@ -15,33 +15,23 @@ feedback and disturbance compensation. All signals in transducer volts (y_V = Kf
 * Compensation (eq 28): u = u0 - z4/b0, clipped to +-output_limit_V.
 * Optional start-jump fix (the paper's Fig. 22 suggestion): an output limit ramping from 0 to
   the full limit over ``start_ramp_s`` and a first-order output filter; the ESO sees the result.
+
+The arithmetic is compiled (:func:`rnmujoco.kernels.adrc_step`); the classes here hold
+parameters and state rows.
 """
 
 from __future__ import annotations
 
-import math
+import numpy as np
 
+from .. import kernels as K
 from ..errors import ParameterError
 from ..params import ADRCParams
-from .base import Controller, saturate
+from .base import Controller
 
 __all__ = ["fhan", "TrackingDifferentiator", "ExtendedStateObserver", "ADRC", "eso_gains"]
 
-
-def fhan(x1: float, x2: float, r: float, h: float) -> float:
-    """Han's fastest-control synthesis function for the double integrator x1' = x2, x2' = u,
-    |u| <= r, with filter factor h."""
-    d = r * h
-    d0 = h * d
-    y = x1 + h * x2
-    a0 = math.sqrt(d * d + 8.0 * r * abs(y))
-    if abs(y) > d0:
-        a = x2 + 0.5 * (a0 - d) * (1.0 if y > 0 else -1.0)
-    else:
-        a = x2 + y / h
-    if abs(a) > d:
-        return -r * (1.0 if a > 0 else -1.0)
-    return -r * a / d
+fhan = K.fhan
 
 
 class TrackingDifferentiator:
@@ -49,15 +39,16 @@ class TrackingDifferentiator:
 
     def __init__(self, r0: float, h0: float):
         self.r0, self.h0 = float(r0), float(h0)
-        self.v1 = self.v2 = 0.0
+        self.state = np.zeros(2)
 
     def reset(self, v1: float = 0.0, v2: float = 0.0) -> None:
-        self.v1, self.v2 = float(v1), float(v2)
+        self.state[:] = v1, v2
+
+    v1 = property(lambda self: float(self.state[0]))
+    v2 = property(lambda self: float(self.state[1]))
 
     def __call__(self, v0: float, h: float) -> tuple[float, float]:
-        fh = fhan(self.v1 - v0, self.v2, self.r0, self.h0)
-        self.v1 += h * self.v2
-        self.v2 += h * fh
+        K.td_step(self.state, 0, self.r0, self.h0, float(v0), float(h))
         return self.v1, self.v2
 
 
@@ -67,6 +58,13 @@ def eso_gains(omega_o: float) -> tuple[float, float, float, float]:
     return 4.0 * w, 6.0 * w * w, 4.0 * w ** 3, w ** 4
 
 
+def check_eso_step(omega_o: float, h: float) -> None:
+    if h * omega_o >= 1.5:
+        raise ParameterError(
+            f"ESO bandwidth omega_o = {omega_o:g} rad/s with control period {h:g} s gives "
+            f"h*omega_o = {h * omega_o:.2f}; allowed: < 1.5 (the Euler ESO diverges at 2)")
+
+
 class ExtendedStateObserver:
     """Fourth-order linear ESO of eq 25 (Euler form)."""
 
@@ -74,83 +72,53 @@ class ExtendedStateObserver:
         self.omega_o = float(omega_o)
         self.b0 = float(b0)
         self.beta = eso_gains(self.omega_o)
+        self.z = np.zeros(4)
         self.reset()
 
     def reset(self, y: float = 0.0) -> None:
-        self.z1, self.z2, self.z3, self.z4 = float(y), 0.0, 0.0, 0.0
+        self.z[:] = y, 0.0, 0.0, 0.0
+
+    z1 = property(lambda self: float(self.z[0]))
+    z2 = property(lambda self: float(self.z[1]))
+    z3 = property(lambda self: float(self.z[2]))
+    z4 = property(lambda self: float(self.z[3]))
 
     def check_step(self, h: float) -> None:
-        if h * self.omega_o >= 1.5:
-            raise ParameterError(
-                f"ESO bandwidth omega_o = {self.omega_o:g} rad/s with control period {h:g} s gives "
-                f"h*omega_o = {h * self.omega_o:.2f}; allowed: < 1.5 (the Euler ESO diverges at 2)")
+        check_eso_step(self.omega_o, h)
 
     def __call__(self, y: float, u: float, h: float) -> None:
-        b1, b2, b3, b4 = self.beta
-        e = self.z1 - y
-        z1, z2, z3, z4 = self.z1, self.z2, self.z3, self.z4
-        self.z1 = z1 + h * (z2 - b1 * e)
-        self.z2 = z2 + h * (z3 - b2 * e)
-        self.z3 = z3 + h * (z4 - b3 * e + self.b0 * u)
-        self.z4 = z4 - h * b4 * e
+        K.eso_step(self.z, 0, *self.beta, self.b0, float(y), float(u), float(h))
 
 
 class ADRC(Controller):
     name = "adrc"
+    kind = K.ADRC
+    term_index = {"v1": K.A_V1, "v2": K.A_V2, "v3": K.A_W2, "z1": K.A_Z1, "z2": K.A_Z2,
+                  "z3": K.A_Z3, "z4": K.A_Z4, "u0": K.A_U0, "du": K.A_DU, "u": K.A_U}
 
     def __init__(self, p: ADRCParams, transducer_gain_V_m: float):
         super().__init__(transducer_gain_V_m, p.output_limit_V)
         self.params = p
-        self.td1 = TrackingDifferentiator(p.td_r0, p.td_h0)
-        self.td2 = TrackingDifferentiator(p.td2_r0, p.td_h0)
-        self.eso = ExtendedStateObserver(p.omega_o_rad_s, p.b0)
         wc, b0 = p.omega_c_rad_s, p.b0
-        self.lam = (wc ** 3 / b0, 3.0 * wc ** 2 / b0, 3.0 * wc / b0)
-        self._checked_h = None
+        cp = self.cp
+        cp[[K.C_R0, K.C_H0, K.C_R02]] = p.td_r0, p.td_h0, p.td2_r0
+        cp[[K.C_B1, K.C_B2, K.C_B3, K.C_B4]] = eso_gains(p.omega_o_rad_s)
+        cp[K.C_B0] = b0
+        cp[[K.C_L1, K.C_L2, K.C_L3]] = wc ** 3 / b0, 3.0 * wc ** 2 / b0, 3.0 * wc / b0
+        cp[[K.C_FILT, K.C_RAMP]] = p.output_filter_s, p.start_ramp_s
         self.reset()
 
-    def reset(self, measured_m: float = 0.0) -> None:
-        y = self.kf * measured_m
-        self.td1.reset(y, 0.0)
-        self.td2.reset(0.0, 0.0)
-        self.eso.reset(y)
-        self.u = self.u0 = self.du = 0.0
-        self.e1 = self.e2 = self.e3 = 0.0
-        self.t_s = 0.0
-
-    def _compensation(self) -> float:
-        """Extra term added to u (TF-ADRC's fuzzy du); none for the plain ADRC."""
-        return 0.0
-
-    def __call__(self, reference_m: float, measured_m: float, dt_s: float) -> float:
-        if dt_s != self._checked_h:
+    def check_dt(self, dt_s: float) -> None:
+        if dt_s != self._checked_dt:
             self._check_dt(dt_s)
-            self.eso.check_step(dt_s)
-            self._checked_h = dt_s
-        y = self.kf * measured_m
-        v1, v2 = self.td1(self.kf * reference_m, dt_s)
-        _, v3 = self.td2(v2, dt_s)
-        eso = self.eso
-        eso(y, self.u, dt_s)          # the command applied over the last period
-        self.e1 = v1 - eso.z1
-        self.e2 = v2 - eso.z2
-        self.e3 = v3 - eso.z3
-        l1, l2, l3 = self.lam
-        self.u0 = l1 * self.e1 + l2 * self.e2 + l3 * self.e3
-        self.du = self._compensation()
-        u = saturate(self.u0 - eso.z4 / eso.b0 + self.du, self.u_max)
-        p = self.params
-        if p.output_filter_s > 0.0:      # low-pass on the output (paper: "add a filter")
-            u = self.u + (u - self.u) * (1.0 - math.exp(-dt_s / p.output_filter_s))
-        self.t_s += dt_s
-        if self.t_s < p.start_ramp_s:     # limiter in the initial stage, ramping out smoothly
-            u = saturate(u, self.u_max * self.t_s / p.start_ramp_s)
-        self.u = u
-        return self.u
+            check_eso_step(self.params.omega_o_rad_s, dt_s)
+            self._checked_dt = dt_s
 
-    @property
-    def terms(self) -> dict[str, float]:
-        e = self.eso
-        return {"v1": self.td1.v1, "v2": self.td1.v2, "v3": self.td2.v2,
-                "z1": e.z1, "z2": e.z2, "z3": e.z3, "z4": e.z4,
-                "u0": self.u0, "du": self.du, "u": self.u}
+    def reset(self, measured_m: float = 0.0) -> None:
+        """TD at the measurement at rest, ESO z1 at the measurement, everything else 0."""
+        o = self.cs[K.A_O]
+        self.cs[:] = 0.0
+        y = self.kf * measured_m
+        self.cs[K.A_V1] = y
+        self.cs[K.A_Z1] = y
+        self.cs[K.A_O] = o

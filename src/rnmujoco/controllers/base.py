@@ -5,6 +5,10 @@ observers at the measurement), ``controller(reference_m, measured_m, dt_s)`` ret
 command u [V] as a float. The time step is given, never read from a clock. Controllers act on the
 transducer voltages Kf r and Kf y (SPEC §2), so the paper's gains keep their meaning. Internal
 terms are readable through ``terms`` (a dict of floats) for plots and tests.
+
+The arithmetic is compiled (:mod:`rnmujoco.kernels`): a controller is a ``kind`` code, a
+parameter row ``cp`` and a state row ``cs``, which the closed loop may rebind to rows of its own
+arrays (:meth:`Controller.bind`) and step without calling back into Python.
 """
 
 from __future__ import annotations
@@ -12,35 +16,67 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 
+import numpy as np
+
+from .. import kernels as K
 from ..errors import ParameterError
 
-__all__ = ["Controller", "saturate"]
+__all__ = ["Controller", "saturate", "NO_GRID"]
 
-
-def saturate(u: float, limit: float) -> float:
-    return limit if u > limit else (-limit if u < -limit else u)
+saturate = K.saturate
 
 
 class Controller(ABC):
     name: str = ""
+    kind: int = -1
+    #: term name -> index in the state row ``cs``
+    term_index: dict[str, int] = {}
 
     def __init__(self, transducer_gain_V_m: float, output_limit_V: float):
         self.kf = float(transducer_gain_V_m)
         self.u_max = float(output_limit_V)
-        self.u = 0.0
+        self.cp = np.zeros(K.N_CP)
+        self.cs = np.zeros(K.N_CS)
+        self.cp[K.C_KF], self.cp[K.C_UMAX] = self.kf, self.u_max
+        self._checked_dt = None
+
+    def bind(self, cp_row: np.ndarray, cs_row: np.ndarray) -> None:
+        """Move parameters and state into the given rows (views into a loop's arrays)."""
+        cp_row[:] = self.cp
+        cs_row[:] = self.cs
+        self.cp, self.cs = cp_row, cs_row
+
+    def check_dt(self, dt_s: float) -> None:
+        """Refuse a control period the controller cannot run at (once per period value)."""
+        if dt_s != self._checked_dt:
+            self._check_dt(dt_s)
+            self._checked_dt = dt_s
+
+    def __call__(self, reference_m: float, measured_m: float, dt_s: float) -> float:
+        """Valve command u [V] for this control period."""
+        self.check_dt(dt_s)
+        g3, g3n, g2, g2n = self.surfaces()
+        return K.controller_step(self.kind, self.cp, self.cs, g3, g3n, g2, g2n,
+                                 float(reference_m), float(measured_m), float(dt_s))
+
+    def surfaces(self) -> tuple[np.ndarray, int, np.ndarray, int]:
+        """The fuzzy grids the kernel reads (flat 3-D TF grid, its size, flat 2-D PID grid, its
+        size); empty for controllers without fuzzy logic."""
+        return NO_GRID, 2, NO_GRID, 2
+
+    @property
+    def u(self) -> float:
+        """The last command [V]."""
+        return float(self.cs[self.term_index["u"]])
+
+    @property
+    def terms(self) -> dict[str, float]:
+        """Internal signals (V-based units) for plots and tests."""
+        return {k: float(self.cs[i]) for k, i in self.term_index.items()}
 
     @abstractmethod
     def reset(self, measured_m: float = 0.0) -> None:
         """Clear all state; observers and filters start at rest at the measurement."""
-
-    @abstractmethod
-    def __call__(self, reference_m: float, measured_m: float, dt_s: float) -> float:
-        """Valve command u [V] for this control period."""
-
-    @property
-    @abstractmethod
-    def terms(self) -> dict[str, float]:
-        """Internal signals (V-based units) for plots and tests."""
 
     @staticmethod
     def _check_dt(dt_s: float) -> None:
@@ -50,3 +86,6 @@ class Controller(ABC):
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(name={self.name!r})"
+
+
+NO_GRID = np.zeros(8)   # stands in for a fuzzy grid a controller does not use

@@ -5,8 +5,10 @@ K = K0 + scale * dK (clipped at 0). Everything else is the PID of :mod:`.pid`.""
 
 from __future__ import annotations
 
+from .. import kernels as K
 from ..fuzzy import fuzzy_pid_surfaces
 from ..params import FuzzyPIDParams
+from .base import NO_GRID
 from .pid import PID
 
 __all__ = ["FuzzyPID"]
@@ -14,29 +16,17 @@ __all__ = ["FuzzyPID"]
 
 class FuzzyPID(PID):
     name = "fuzzy-pid"
+    kind = K.FUZZY_PID
+    term_index = {**PID.term_index, "dkp": K.P_DKP, "dki": K.P_DKI, "dkd": K.P_DKD}
 
     def __init__(self, p: FuzzyPIDParams, transducer_gain_V_m: float):
         self.fparams = p
         self.surface = fuzzy_pid_surfaces()
-        self.dkp = self.dki = self.dkd = 0.0
         super().__init__(p, transducer_gain_V_m)  # FuzzyPIDParams is a PIDParams
+        self.cp[[K.C_DKP, K.C_DKI, K.C_DKD, K.C_ES, K.C_ERS]] = (
+            p.dkp_per_unit, p.dki_per_unit, p.dkd_per_unit, p.error_scale_per_V,
+            p.error_rate_scale_s_per_V)
 
-    def reset(self, measured_m: float = 0.0) -> None:
-        super().reset(measured_m)
-        self.dkp = self.dki = self.dkd = 0.0
-
-    def _gains(self, e: float, de: float) -> tuple[float, float, float]:
-        p = self.fparams
-        self.dkp, self.dki, self.dkd = self.surface(e * p.error_scale_per_V,
-                                                    de * p.error_rate_scale_s_per_V)
-        kp = max(0.0, p.kp + p.dkp_per_unit * self.dkp)
-        ki = max(0.0, p.ki + p.dki_per_unit * self.dki)
-        kd = max(0.0, p.kd + p.dkd_per_unit * self.dkd)
-        self.gains = (kp, ki, kd)
-        return kp, ki, kd
-
-    @property
-    def terms(self) -> dict[str, float]:
-        t = super().terms
-        t.update({"dkp": self.dkp, "dki": self.dki, "dkd": self.dkd})
-        return t
+    def surfaces(self):
+        s = self.surface
+        return NO_GRID, 2, s.flat, s.n

@@ -12,36 +12,28 @@ plain sign). u = u0 - z4/b0 + du (eq 28), clipped; the ESO sees the applied u.
 
 from __future__ import annotations
 
+from .. import kernels as K
 from ..fuzzy import centroid_at_rest, tf_adrc_surface
 from ..params import TFADRCParams
 from .adrc import ADRC
+from .base import NO_GRID
 
 __all__ = ["TFADRC"]
 
 
 class TFADRC(ADRC):
     name = "tf-adrc"
+    kind = K.TF_ADRC
+    term_index = {**ADRC.term_index, "fuzzy_o": K.A_O}
 
     def __init__(self, p: TFADRCParams, transducer_gain_V_m: float):
         self.surface = tf_adrc_surface()
         self.o_rest = centroid_at_rest()
-        self.o = self.o_rest
         super().__init__(p, transducer_gain_V_m)
+        self.cp[[K.C_GE, K.C_GR, K.C_GA, K.C_KU, K.C_BL, K.C_OREST]] = (
+            p.ge_per_V, p.gr_s_per_V, p.ga_s2_per_V, p.ku_V, p.boundary_layer_V, self.o_rest)
+        self.cs[K.A_O] = self.o_rest
 
-    def _compensation(self) -> float:
-        p = self.params
-        e1 = self.e1
-        self.o = self.surface(abs(e1) * p.ge_per_V, abs(self.e2) * p.gr_s_per_V,
-                              abs(self.e3) * p.ga_s2_per_V)
-        if p.boundary_layer_V > 0:
-            s = e1 / p.boundary_layer_V
-            s = 1.0 if s > 1.0 else (-1.0 if s < -1.0 else s)
-        else:
-            s = (e1 > 0) - (e1 < 0)
-        return p.ku_V * (self.o - self.o_rest) * s
-
-    @property
-    def terms(self) -> dict[str, float]:
-        t = super().terms
-        t["fuzzy_o"] = self.o
-        return t
+    def surfaces(self):
+        s = self.surface
+        return s.flat, s.n, NO_GRID, 2

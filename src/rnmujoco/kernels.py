@@ -1,0 +1,497 @@
+"""The compiled core: hydraulics, controllers, fuzzy surfaces and the closed loop, in numba.
+
+This is the one implementation of the per-step arithmetic; :mod:`.hydraulics`,
+:mod:`.controllers` and :mod:`.fuzzy` wrap it in readable classes (their docstrings state the
+equations), and :mod:`.simulation` runs whole stretches of the loop here, calling MuJoCo's
+``mj_step1``/``mj_step2`` from compiled code, so a closed-loop step costs little more than a bare
+``mj_step``. Numba because profiling showed the pure-Python hydraulics and controllers took
+7-10x the MuJoCo step itself (see ``make bench``).
+
+State lives in float64 arrays with the index layouts below, one row per cylinder (or per
+simulation x cylinder in batches), so the Python wrappers, the serial loop and the batched loop
+all work on the same memory.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+from pathlib import Path
+
+import numpy as np
+from numba import njit, types
+from numba.extending import intrinsic
+
+# ---------------------------------------------------------------- hydraulic layouts
+# parameters (per cylinder)
+H_A1, H_A2, H_BETA, H_PS, H_PT, H_RELIEF, H_CTP, H_V01, H_V02, H_KA, H_IMAX, H_TAU, H_DPCR2, \
+    H_KFLOW, H_STROKE, H_FRIC, H_FS, H_FC, H_VS = range(19)
+N_HP = 19
+# state
+S_P1, S_P2, S_I, S_Q1, S_Q2, S_QL, S_F, S_RELIEF, S_ESUP, S_ETHR, S_ELEAK, S_EROD, S_EBND = \
+    range(13)
+N_HS = 13
+
+# ---------------------------------------------------------------- controller layouts
+PID, FUZZY_PID, ADRC, TF_ADRC = 0, 1, 2, 3
+# parameters: common, then PID family or ADRC family
+C_KF, C_UMAX = 0, 1
+C_KP, C_KI, C_KD, C_TF, C_DKP, C_DKI, C_DKD, C_ES, C_ERS = range(2, 11)
+C_R0, C_H0, C_R02, C_B1, C_B2, C_B3, C_B4, C_B0, C_L1, C_L2, C_L3, C_FILT, C_RAMP, C_GE, C_GR, \
+    C_GA, C_KU, C_BL, C_OREST = range(2, 21)
+N_CP = 21
+# state, PID family
+P_STARTED, P_EF, P_P, P_I, P_D, P_U, P_DKP, P_DKI, P_DKD = range(9)
+# state, ADRC family
+A_V1, A_V2, A_W1, A_W2, A_Z1, A_Z2, A_Z3, A_Z4, A_U, A_U0, A_DU, A_E1, A_E2, A_E3, A_T, A_O = \
+    range(16)
+N_CS = 16
+
+# recorded quantities, in simulation.QUANTITIES order
+R_REF, R_POS, R_VEL, R_REFVEL, R_U, R_P1, R_P2, R_F, R_LOAD = range(9)
+N_REC = 9
+
+# loop status codes
+OK, BAD_PRESSURE, BAD_STATE, BAD_WARNING = 0, 1, 2, 3
+
+
+# ---------------------------------------------------------------- MuJoCo from compiled code
+def mujoco_step_addresses() -> tuple[int, int]:
+    """Addresses of mj_step1 and mj_step2 in the libmujoco the Python bindings use (the wheel
+    ships it beside them; dlopen returns the already loaded library), passed to the loop kernels
+    as integers so that the kernels stay cacheable (no ctypes objects baked into them)."""
+    import mujoco
+    here = Path(mujoco.__file__).parent
+    names = sorted(here.glob("libmujoco.so*")) + sorted(here.glob("libmujoco*.dylib")) + \
+        sorted(here.glob("mujoco*.dll"))
+    if not names:
+        raise ImportError(f"libmujoco not found beside the mujoco package in {here}")
+    lib = ctypes.CDLL(str(names[0]))
+    return (ctypes.cast(lib.mj_step1, ctypes.c_void_p).value,
+            ctypes.cast(lib.mj_step2, ctypes.c_void_p).value)
+
+
+@intrinsic
+def _call_mj(typingctx, fn, m, d):
+    """Call the C function void fn(const mjModel*, mjData*) at address ``fn``."""
+    sig = types.void(types.intp, types.intp, types.intp)
+
+    def codegen(context, builder, signature, args):
+        from llvmlite import ir
+        ptr = ir.IntType(8).as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [ptr, ptr])
+        f = builder.inttoptr(args[0], fnty.as_pointer())
+        builder.call(f, [builder.inttoptr(args[1], ptr), builder.inttoptr(args[2], ptr)])
+        return context.get_dummy_value()
+    return sig, codegen
+
+
+# ---------------------------------------------------------------- hydraulics
+@njit(cache=True)
+def hydraulic_substeps(hp, dt):
+    """Sub-steps keeping the explicit pressure update at <= 0.3 of its stability limit: the
+    fastest pressure mode is be/Vmin (2 Ctp + valve slope at dp = 0)."""
+    v_min = min(hp[H_V01], hp[H_V02])
+    slope = hp[H_KFLOW] * hp[H_IMAX] / hp[H_DPCR2] ** 0.25
+    rate = hp[H_BETA] / v_min * (2.0 * hp[H_CTP] + slope)
+    return max(1, int(math.ceil(dt * rate / 0.6)))
+
+
+@njit(cache=True)
+def cylinder_step(hp, hs, u_V, y_m, ydot_m_s, dt, n):
+    """Advance one cylinder's valve and chamber pressures by dt (n explicit sub-steps) with the
+    rod at y moving at ẏ; returns the rod force P1 A1 - P2 A2 [N] (NaN pressures are left for
+    the caller's range check). Equations: :mod:`rnmujoco.hydraulics`."""
+    # signal chain: controller volts -> amplifier mA -> saturated solenoid current -> spool lag
+    i_max = hp[H_IMAX]
+    i_cmd = hp[H_KA] * u_V
+    if i_cmd > i_max:
+        i_cmd = i_max
+    elif i_cmd < -i_max:
+        i_cmd = -i_max
+    tau = hp[H_TAU]
+    if tau > 0.0:
+        hs[S_I] += (i_cmd - hs[S_I]) * (1.0 - math.exp(-dt / tau))
+    else:
+        hs[S_I] = i_cmd
+    i = hs[S_I]
+
+    a1, a2, stroke = hp[H_A1], hp[H_A2], hp[H_STROKE]
+    y = min(max(y_m, 0.0), stroke)  # volumes at the stop, however deep the contact
+    v1 = hp[H_V01] + a1 * y
+    v2 = hp[H_V02] + a2 * (stroke - y)
+    beta = hp[H_BETA]
+    c1 = beta / v1
+    c2 = beta / v2
+    a1v = a1 * ydot_m_s
+    a2v = a2 * ydot_m_s
+    h = dt / n
+    p1, p2 = hs[S_P1], hs[S_P2]
+    ps, pt, kf, cr2, ctp = hp[H_PS], hp[H_PT], hp[H_KFLOW] * i, hp[H_DPCR2], hp[H_CTP]
+    p_relief = hp[H_RELIEF]
+    relief = 0.0
+    e_sup = e_thr = e_leak = e_rod = e_bnd = 0.0
+    half_beta = 0.5 / beta
+    q1 = q2 = ql = 0.0
+    for _ in range(n):
+        if i >= 0.0:
+            d1 = ps - p1
+            d2 = p2 - pt
+        else:
+            d1 = p1 - pt
+            d2 = ps - p2
+        q1 = kf * d1 / (d1 * d1 + cr2) ** 0.25
+        q2 = kf * d2 / (d2 * d2 + cr2) ** 0.25
+        ql = ctp * (p1 - p2)
+        # energy bookkeeping over this sub-step (pressures at its start): supply in, tank out,
+        # the two lands' throttling, piston leakage, rod work, moving-boundary term
+        if i >= 0.0:
+            e_sup += (ps * q1 - pt * q2) * h
+            e_thr += (d1 * q1 + d2 * q2) * h
+        else:
+            e_sup += (-ps * q2 + pt * q1) * h
+            e_thr += (d1 * q1 + d2 * q2) * -h   # |dp Q| per land
+        e_leak += ql * (p1 - p2) * h
+        e_rod += (p1 * a1v - p2 * a2v) * h
+        e_bnd += (a1v * p1 * p1 - a2v * p2 * p2) * half_beta * h
+        p1 += h * c1 * (q1 - a1v - ql)
+        p2 += h * c2 * (-q2 + a2v + ql)
+        if p1 > p_relief:
+            relief += (p1 - p_relief) / c1
+            p1 = p_relief
+        elif p1 < pt:
+            p1 = pt
+        if p2 > p_relief:
+            relief += (p2 - p_relief) / c2
+            p2 = p_relief
+        elif p2 < pt:
+            p2 = pt
+    hs[S_P1], hs[S_P2] = p1, p2
+    hs[S_Q1], hs[S_Q2], hs[S_QL] = q1, q2, ql
+    hs[S_RELIEF] += relief
+    hs[S_ESUP] += e_sup
+    hs[S_ETHR] += e_thr
+    hs[S_ELEAK] += e_leak
+    hs[S_EROD] += e_rod
+    hs[S_EBND] += e_bnd
+    f = p1 * a1 - p2 * a2
+    hs[S_F] = f
+    return f
+
+
+@njit(cache=True)
+def stribeck_extra_force(hp, v):
+    """The part of the Stribeck friction MuJoCo's dry-friction constraint (break-away, exact
+    stiction) does not give: (Fs - Fc)(1 - exp(-(v/vs)^2)) along the motion (tanh: smooth sign).
+    See :func:`rnmujoco.plant.stribeck_extra_force`."""
+    x = v / hp[H_VS]
+    return (hp[H_FS] - hp[H_FC]) * (1.0 - math.exp(-x * x)) * math.tanh(v / 1e-4)
+
+
+# ---------------------------------------------------------------- fuzzy surfaces
+@njit(cache=True)
+def grid3(v, n, lo, hi, x, y, z):
+    """Trilinear interpolation on a regular n^3 grid over [lo, hi]^3 (flat values, inputs
+    clipped)."""
+    n1 = n - 1
+    s = n1 / (hi - lo)
+    fx = (min(max(x, lo), hi) - lo) * s
+    fy = (min(max(y, lo), hi) - lo) * s
+    fz = (min(max(z, lo), hi) - lo) * s
+    i = min(int(fx), n1 - 1)
+    j = min(int(fy), n1 - 1)
+    k = min(int(fz), n1 - 1)
+    tx, ty, tz = fx - i, fy - j, fz - k
+    b = (i * n + j) * n + k
+    c000, c001 = v[b], v[b + 1]
+    c010, c011 = v[b + n], v[b + n + 1]
+    b += n * n
+    c100, c101 = v[b], v[b + 1]
+    c110, c111 = v[b + n], v[b + n + 1]
+    c00 = c000 + (c001 - c000) * tz
+    c01 = c010 + (c011 - c010) * tz
+    c10 = c100 + (c101 - c100) * tz
+    c11 = c110 + (c111 - c110) * tz
+    c0 = c00 + (c01 - c00) * ty
+    c1 = c10 + (c11 - c10) * ty
+    return c0 + (c1 - c0) * tx
+
+
+@njit(cache=True)
+def grid2(v, n, m, lo, hi, x, y, out):
+    """Bilinear interpolation of m outputs on a regular n^2 grid over [lo, hi]^2 (flat values
+    of shape (n, n, m)); writes out[:m]."""
+    n1 = n - 1
+    s = n1 / (hi - lo)
+    fx = (min(max(x, lo), hi) - lo) * s
+    fy = (min(max(y, lo), hi) - lo) * s
+    i = min(int(fx), n1 - 1)
+    j = min(int(fy), n1 - 1)
+    tx, ty = fx - i, fy - j
+    b00 = (i * n + j) * m
+    b01 = b00 + m
+    b10 = b00 + n * m
+    b11 = b10 + m
+    for q in range(m):
+        c0 = v[b00 + q] + (v[b01 + q] - v[b00 + q]) * ty
+        c1 = v[b10 + q] + (v[b11 + q] - v[b10 + q]) * ty
+        out[q] = c0 + (c1 - c0) * tx
+
+
+# ---------------------------------------------------------------- controllers
+@njit(cache=True)
+def saturate(u, limit):
+    return limit if u > limit else (-limit if u < -limit else u)
+
+
+@njit(cache=True)
+def fhan(x1, x2, r, h):
+    """Han's fastest-control synthesis function (see :mod:`rnmujoco.controllers.adrc`)."""
+    d = r * h
+    d0 = h * d
+    y = x1 + h * x2
+    a0 = math.sqrt(d * d + 8.0 * r * abs(y))
+    if abs(y) > d0:
+        a = x2 + 0.5 * (a0 - d) * (1.0 if y > 0 else -1.0)
+    else:
+        a = x2 + y / h
+    if abs(a) > d:
+        return -r * (1.0 if a > 0 else -1.0)
+    return -r * a / d
+
+
+@njit(cache=True)
+def td_step(s, i, r0, h0, v0, h):
+    """Tracking differentiator with state (s[i], s[i+1]) = (v1, v2) driven by v0."""
+    fh = fhan(s[i] - v0, s[i + 1], r0, h0)
+    s[i] += h * s[i + 1]
+    s[i + 1] += h * fh
+
+
+@njit(cache=True)
+def eso_step(z, i, b1, b2, b3, b4, b0, y, u, h):
+    """Fourth-order linear ESO (Euler form) with state z[i:i+4]."""
+    e = z[i] - y
+    z1, z2, z3, z4 = z[i], z[i + 1], z[i + 2], z[i + 3]
+    z[i] = z1 + h * (z2 - b1 * e)
+    z[i + 1] = z2 + h * (z3 - b2 * e)
+    z[i + 2] = z3 + h * (z4 - b3 * e + b0 * u)
+    z[i + 3] = z4 - h * b4 * e
+
+
+@njit(cache=True)
+def pid_step(kind, cp, cs, g2, g2n, ref_m, y_m, dt):
+    """PID / fuzzy PID (equations: :mod:`rnmujoco.controllers.pid`, ``.fuzzy_pid``)."""
+    e = cp[C_KF] * (ref_m - y_m)
+    if cs[P_STARTED] == 0.0:
+        cs[P_EF] = e
+        cs[P_STARTED] = 1.0
+    alpha = 1.0 - math.exp(-dt / cp[C_TF])
+    e_prev = cs[P_EF]
+    cs[P_EF] += alpha * (e - cs[P_EF])
+    de = (cs[P_EF] - e_prev) / dt
+    kp, ki, kd = cp[C_KP], cp[C_KI], cp[C_KD]
+    if kind == FUZZY_PID:
+        grid2(g2, g2n, 3, -3.0, 3.0, e * cp[C_ES], de * cp[C_ERS], cs[P_DKP:P_DKP + 3])
+        kp = max(0.0, kp + cp[C_DKP] * cs[P_DKP])
+        ki = max(0.0, ki + cp[C_DKI] * cs[P_DKI])
+        kd = max(0.0, kd + cp[C_DKD] * cs[P_DKD])
+    umax = cp[C_UMAX]
+    cs[P_P] = kp * e
+    cs[P_D] = kd * de
+    # the integrator holds the I term (Ki e dt summed), so gain changes don't make it jump;
+    # anti-windup: no integration while saturated in the error's direction, |I| <= limit
+    u_unsat = cs[P_P] + cs[P_I] + cs[P_D]
+    if not (abs(u_unsat) >= umax and e * u_unsat > 0):
+        cs[P_I] = saturate(cs[P_I] + ki * e * dt, umax)
+    cs[P_U] = saturate(cs[P_P] + cs[P_I] + cs[P_D], umax)
+    return cs[P_U]
+
+
+@njit(cache=True)
+def adrc_step(kind, cp, cs, g3, g3n, ref_m, y_m, dt):
+    """ADRC / TF-ADRC (equations: :mod:`rnmujoco.controllers.adrc`, ``.tf_adrc``)."""
+    kf = cp[C_KF]
+    y = kf * y_m
+    td_step(cs, A_V1, cp[C_R0], cp[C_H0], kf * ref_m, dt)
+    td_step(cs, A_W1, cp[C_R02], cp[C_H0], cs[A_V2], dt)
+    b0 = cp[C_B0]
+    eso_step(cs, A_Z1, cp[C_B1], cp[C_B2], cp[C_B3], cp[C_B4], b0, y, cs[A_U], dt)
+    e1 = cs[A_E1] = cs[A_V1] - cs[A_Z1]
+    e2 = cs[A_E2] = cs[A_V2] - cs[A_Z2]
+    e3 = cs[A_E3] = cs[A_W2] - cs[A_Z3]
+    cs[A_U0] = cp[C_L1] * e1 + cp[C_L2] * e2 + cp[C_L3] * e3
+    du = 0.0
+    if kind == TF_ADRC:
+        o = grid3(g3, g3n, 0.0, 1.0, abs(e1) * cp[C_GE], abs(e2) * cp[C_GR], abs(e3) * cp[C_GA])
+        cs[A_O] = o
+        bl = cp[C_BL]
+        if bl > 0:
+            s = e1 / bl
+            s = 1.0 if s > 1.0 else (-1.0 if s < -1.0 else s)
+        else:
+            s = float((e1 > 0) - (e1 < 0))
+        du = cp[C_KU] * (o - cp[C_OREST]) * s
+    cs[A_DU] = du
+    umax = cp[C_UMAX]
+    u = saturate(cs[A_U0] - cs[A_Z4] / b0 + du, umax)
+    u_prev = cs[A_U]
+    if cp[C_FILT] > 0.0:      # low-pass on the output (paper: "add a filter")
+        u = u_prev + (u - u_prev) * (1.0 - math.exp(-dt / cp[C_FILT]))
+    cs[A_T] += dt
+    ramp = cp[C_RAMP]
+    if cs[A_T] < ramp:        # limiter in the initial stage, ramping out smoothly
+        u = saturate(u, umax * cs[A_T] / ramp)
+    cs[A_U] = u
+    return u
+
+
+@njit(cache=True)
+def controller_step(kind, cp, cs, g3, g3n, g2, g2n, ref_m, y_m, dt):
+    if kind <= FUZZY_PID:
+        return pid_step(kind, cp, cs, g2, g2n, ref_m, y_m, dt)
+    return adrc_step(kind, cp, cs, g3, g3n, ref_m, y_m, dt)
+
+
+# ---------------------------------------------------------------- the closed loop
+@njit(cache=True)
+def arm_gravity_loads(qfrc_bias, act_moment, rownnz, rowadr, colind, act, out):
+    """Rod forces that would balance gravity and velocity-dependent forces now: solve
+    moment[:, :2]^T F = qfrc_bias[:2] for the two cylinders' actuators ``act``."""
+    m = np.zeros((2, 2))
+    for r in range(2):
+        a = act[r]
+        for j in range(rownnz[a]):
+            c = colind[rowadr[a] + j]
+            if c < 2:
+                m[r, c] = act_moment[rowadr[a] + j]
+    a_, b_, c_, d_ = m[0, 0], m[0, 1], m[1, 0], m[1, 1]
+    t1, t2 = qfrc_bias[0], qfrc_bias[1]
+    det = a_ * d_ - b_ * c_
+    out[0] = (d_ * t1 - c_ * t2) / det
+    out[1] = (a_ * t2 - b_ * t1) / det
+
+
+@njit(cache=True)
+def apply_forces(hp, hs, nsub, u, pos, vel, pidx, poff, act, load_act, fl, ctrl, dt):
+    """One physics step's hydraulics: every cylinder's pressures from the latest rod motion,
+    its force (plus Stribeck friction) into ctrl, the bench's external load FL too."""
+    for c in range(hp.shape[0]):
+        v = vel[pidx[c]]
+        f = cylinder_step(hp[c], hs[c], u[c], pos[pidx[c]] - poff[c], v, dt, nsub[c])
+        if hp[c, H_FRIC] != 0.0:
+            f += stribeck_extra_force(hp[c], v)
+        ctrl[act[c]] = f
+        if load_act[c] >= 0:
+            ctrl[load_act[c]] = -fl[c]
+
+
+@njit(cache=True)
+def check_state(hp, hs, qpos, qvel, warn, bad_warn, status):
+    """Status of the plant: OK, or the first problem found (code, cylinder or warning, which
+    pressure) written to status[0], status[2], status[3]."""
+    for w in bad_warn:
+        if warn[w] > 0:
+            status[0], status[2], status[3] = BAD_WARNING, w, 0
+            return BAD_WARNING
+    s = 0.0
+    for x in qpos:
+        s += x
+    for x in qvel:
+        s += x
+    if not math.isfinite(s):
+        status[0], status[2], status[3] = BAD_STATE, -1, 0
+        return BAD_STATE
+    for c in range(hp.shape[0]):
+        lo, hi = hp[c, H_PT] - 1.0, hp[c, H_RELIEF] + 1.0
+        for q in range(2):
+            p = hs[c, S_P1 + q]
+            if not (lo <= p <= hi):
+                status[0], status[2], status[3] = BAD_PRESSURE, c, q
+                return BAD_PRESSURE
+    return OK
+
+
+@njit(cache=True)
+def control_tick(k, kinds, cp, cs, g3, g3n, g2, g2n, ref, ref_vel, loads, has_load,
+                 pos, vel, pidx, poff, hs, u, fl, arm, qfrc_bias, act_moment, rownnz, rowadr,
+                 colind, act, rec, terms, record_terms, tc):
+    """Tick k: measure each rod, run its controller, record; u and fl hold for the tick."""
+    if arm:
+        arm_gravity_loads(qfrc_bias, act_moment, rownnz, rowadr, colind, act, fl)
+    for c in range(kinds.shape[0]):
+        y = pos[pidx[c]] - poff[c]
+        r = ref[c, k]
+        u[c] = controller_step(kinds[c], cp[c], cs[c], g3, g3n, g2, g2n, r, y, tc)
+        if has_load:
+            fl[c] = loads[c, k]
+        rec[c, R_REF, k] = r
+        rec[c, R_POS, k] = y
+        rec[c, R_VEL, k] = vel[pidx[c]]
+        rec[c, R_REFVEL, k] = ref_vel[c, k]
+        rec[c, R_U, k] = u[c]
+        rec[c, R_P1, k] = hs[c, S_P1]
+        rec[c, R_P2, k] = hs[c, S_P2]
+        rec[c, R_F, k] = hs[c, S_F]
+        rec[c, R_LOAD, k] = fl[c]
+        if record_terms:
+            for j in range(cs.shape[1]):
+                terms[c, j, k] = cs[c, j]
+
+
+@njit(cache=True)
+def run_ticks(k0, k1, n_sub, dt, tc, fn1, fn2, m_addr, d_addr,
+              kinds, cp, cs, g3, g3n, g2, g2n, ref, ref_vel, loads, has_load,
+              pos, vel, pidx, poff, act, load_act, ctrl, hp, hs, nsub, u, fl,
+              arm, qfrc_bias, act_moment, rownnz, rowadr, colind,
+              qpos, qvel, warn, bad_warn, rec, terms, record_terms, status):
+    """Ticks k0 <= k < k1 of one MjData: mj_step1 (positions, velocities, tendon lengths at
+    the tick), control and record, then n_sub physics steps of [hydraulics, mj_step2,
+    mj_step1 of the next]. Stops after a tick whose state fails :func:`check_state`; returns
+    the number of ticks completed (status[1] = the failing tick)."""
+    for k in range(k0, k1):
+        _call_mj(fn1, m_addr, d_addr)
+        control_tick(k, kinds, cp, cs, g3, g3n, g2, g2n, ref, ref_vel, loads, has_load,
+                     pos, vel, pidx, poff, hs, u, fl, arm, qfrc_bias, act_moment, rownnz,
+                     rowadr, colind, act, rec, terms, record_terms, tc)
+        for s in range(n_sub):
+            if s > 0:
+                _call_mj(fn1, m_addr, d_addr)
+            apply_forces(hp, hs, nsub, u, pos, vel, pidx, poff, act, load_act, fl, ctrl, dt)
+            _call_mj(fn2, m_addr, d_addr)
+        if check_state(hp, hs, qpos, qvel, warn, bad_warn, status) != OK:
+            status[1] = k
+            return k + 1
+    return k1
+
+
+@njit(cache=True)
+def batch_control_tick(k, kinds, cp, cs, g3, g3n, g2, g2n, ref, ref_vel, loads, has_load,
+                       pos, vel, pidx, poff, hs, u, fl, arm, qfrc_bias, act_moment, rownnz,
+                       rowadr, colind, act, rec, terms, record_terms, tc, alive):
+    """:func:`control_tick` for every live simulation b of a batch (leading axis b)."""
+    for b in range(kinds.shape[0]):
+        if alive[b]:
+            control_tick(k, kinds[b], cp[b], cs[b], g3, g3n, g2, g2n, ref[b], ref_vel[b],
+                         loads[b], has_load, pos[b], vel[b], pidx, poff, hs[b], u[b], fl[b], arm,
+                         qfrc_bias[b], act_moment[b], rownnz, rowadr, colind, act, rec[b],
+                         terms[b], record_terms, tc)
+
+
+@njit(cache=True)
+def batch_apply_forces(hp, hs, nsub, u, pos, vel, pidx, poff, act, load_act, fl, ctrl, dt,
+                       alive):
+    for b in range(hp.shape[0]):
+        if alive[b]:
+            apply_forces(hp[b], hs[b], nsub[b], u[b], pos[b], vel[b], pidx, poff, act,
+                         load_act, fl[b], ctrl[b], dt)
+
+
+@njit(cache=True)
+def batch_check(hp, hs, qpos, qvel, warn, bad_warn, status, alive, k):
+    """Check every live simulation after tick k; a failing one is marked dead (status[b])."""
+    for b in range(hp.shape[0]):
+        if alive[b]:
+            if check_state(hp[b], hs[b], qpos[b], qvel[b], warn[b], bad_warn, status[b]) != OK:
+                status[b, 1] = k
+                alive[b] = False
