@@ -92,7 +92,9 @@ class BatchedLoop:
         self.record_terms = first.record_terms
         self.rec = np.full((self.nsim,) + first.rec.shape, np.nan)
         self.term_rec = np.full((self.nsim,) + first.term_rec.shape, np.nan)
-        self.g3, self.g3n, self.g2, self.g2n = first.g3, first.g3n, first.g2, first.g2n
+        # the fuzzy grids (one TF-ADRC grid, one fuzzy-PID grid) of whichever loops use them
+        self.g3, self.g3n = max(((lp.g3, lp.g3n) for lp in loops), key=lambda g: g[1])
+        self.g2, self.g2n = max(((lp.g2, lp.g2n) for lp in loops), key=lambda g: g[1])
         self.pidx, self.poff = plant0.pidx, plant0.poff
         self.act, self.load_act = plant0.act, plant0.load_act
         self.dt = plant0.dt

@@ -1,0 +1,53 @@
+"""Batched runs (mujoco.batch + the compiled kernels over the batch) against serial runs."""
+
+import numpy as np
+import pytest
+
+from rnmujoco import kernels as K
+from rnmujoco.batch import BatchedLoop, run_batch
+from rnmujoco.errors import DivergenceError
+from rnmujoco.runner import make_loop, run_scenario
+from rnmujoco.scenarios import make_scenario
+
+
+def _assert_same(serial, batched):
+    assert serial.cylinders == batched.cylinders
+    for c in serial.cylinders:
+        for q, a in serial.data[c].items():
+            np.testing.assert_array_equal(a, batched.data[c][q], err_msg=f"{c} {q}")
+
+
+def test_batched_and_serial_arc_runs_of_the_same_load_agree_bit_for_bit(params):
+    loads = [0.0, 500.0, 1000.0, 500.0]
+    controllers = ["tf-adrc", "pid", "adrc", "fuzzy-pid"]
+    scenarios = [make_scenario("arc", None, 1e-3, 0, kg) for kg in loads]
+    out = run_batch(scenarios, controllers, [params] * len(loads))
+    for sc, c, rec in zip(scenarios, controllers, out):
+        assert rec.complete and rec.info["load_kg"] == sc.load_kg and rec.info["controller"] == c
+        _assert_same(run_scenario(sc, c, params, record_terms=False), rec)
+
+
+def test_batched_bench_runs_agree_with_serial(params):
+    scenarios = [make_scenario("random-load", "DE", 1e-3, seed) for seed in (0, 1)]
+    out = run_batch(scenarios, ["adrc", "adrc"], [params, params])
+    for sc, rec in zip(scenarios, out):
+        _assert_same(run_scenario(sc, "adrc", params, record_terms=False), rec)
+
+
+def test_a_diverging_simulation_stops_alone(params):
+    scenarios = [make_scenario("arc", None, 1e-3, 0, kg) for kg in (0.0, 500.0)]
+    loops = [make_loop(sc, "pid", params) for sc in scenarios]
+    batch = BatchedLoop(loops)
+    batch.hs[0, 1, K.S_P2] = np.nan           # simulation 0's DE chamber "boils" at the start
+    first, second = batch.run()
+    assert isinstance(first, DivergenceError)
+    assert first.cylinder == "DE" and "t = 0.0010 s" in str(first)
+    assert first.recording.complete is False and len(first.recording.t_s) == 1
+    _assert_same(run_scenario(scenarios[1], "pid", params, record_terms=False), second)
+
+
+def test_loops_of_different_lengths_are_refused(params):
+    a = make_loop(make_scenario("arc", None, 1e-3, 0, 0.0), "pid", params)
+    b = make_loop(make_scenario("square", "AC", 1e-3, 0), "pid", params)
+    with pytest.raises(ValueError, match="share"):
+        BatchedLoop([a, b])
