@@ -4,8 +4,10 @@
 
 Figures: machine; bare mj_step of the arm (us); one closed-loop physics step of the arm with both
 cylinders' hydraulics and each controller (us, and the ratio to bare stepping); the real-time
-factor of a 20 s arc run; one compiled fuzzy evaluation vs one scikit-fuzzy compute() (us, ratio);
-one call of each controller (us); the wall time of `rnmujoco compare --case all`.
+factor of a whole 20 s arc run (set-up and recording included); one compiled fuzzy evaluation vs
+one scikit-fuzzy compute() (us, ratio); one call of each controller (us); a 256-load sweep of the
+arc batched with mujoco.batch (us per simulated step) beside bare batched stepping of the same
+models and beside the serial loop; the wall time of `rnmujoco compare --case all`.
 """
 
 from __future__ import annotations
@@ -28,7 +30,8 @@ from rnmujoco import fuzzy  # noqa: E402
 from rnmujoco.controllers import CONTROLLERS, make_controller  # noqa: E402
 from rnmujoco.params import default_params  # noqa: E402
 from rnmujoco.plant import ArmPlant  # noqa: E402
-from rnmujoco.runner import run_scenario  # noqa: E402
+from rnmujoco.runner import make_loop, run_scenario  # noqa: E402
+from rnmujoco.simulation import run_loop  # noqa: E402
 from rnmujoco.scenarios import make_scenario  # noqa: E402
 
 
@@ -64,17 +67,26 @@ def main() -> None:
     bare = best_of(lambda: mujoco.mj_step(m, d), 2000)
     print(f"bare mj_step (arm): {bare * 1e6:.2f} us")
 
-    # closed-loop physics step per controller (controller at 1 kHz -> amortised over 2 steps)
+    # closed-loop physics step per controller (controller at 1 kHz, 2 physics steps per tick):
+    # the loop alone, then the whole run (plant set-up, recording) for the real-time factor
     sc = make_scenario("arc", None, params.simulation.control_period_s, 0,
                        params.arm.clamp_head_load_kg)
+    n_phys = len(sc.t_s) * round(params.simulation.control_period_s / dt)
     for name in CONTROLLERS:
-        t0 = time.perf_counter()
-        rec = run_scenario(sc, name, params, record_terms=False)
-        wall = time.perf_counter() - t0
-        n_phys = (len(rec.t_s)) * round(params.simulation.control_period_s / dt)
-        per_step = wall / n_phys
+        run_scenario(sc, name, params, record_terms=False)      # compile / warm caches
+        loop_s, whole_s = [], []
+        for _ in range(3):
+            lp = make_loop(sc, name, params)
+            t0 = time.perf_counter()
+            run_loop(lp)
+            loop_s.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            run_scenario(sc, name, params, record_terms=False)
+            whole_s.append(time.perf_counter() - t0)
+        per_step = min(loop_s) / n_phys
+        wall = min(whole_s)
         print(f"closed-loop arc, {name:9s}: {per_step * 1e6:6.2f} us per physics step "
-              f"({per_step / bare:5.1f} x bare), 20 s arc in {wall:.2f} s = "
+              f"({per_step / bare:4.2f} x bare), whole 20 s arc run in {wall:.3f} s = "
               f"{sc.duration_s / wall:6.1f} x real time")
 
     # fuzzy surfaces vs scikit-fuzzy
@@ -113,6 +125,8 @@ def main() -> None:
             c(0.1 + 1e-4 * np.sin(state["k"] * 1e-3), 0.1, 1e-3)
         print(f"controller {name:9s}: {best_of(call, 20000) * 1e6:.2f} us per call")
 
+    batched_sweep(params, 64 if args.quick else 256, 2.0 if args.quick else sc.duration_s)
+
     if not args.quick:
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
@@ -120,6 +134,46 @@ def main() -> None:
                             "--out", tmp], check=True, capture_output=True)
             print(f"rnmujoco compare --case all (36 runs + plots + report): "
                   f"{time.perf_counter() - t0:.1f} s wall")
+
+
+def batched_sweep(params, nsim: int, duration_s: float) -> None:
+    """A load sweep of the arc (TF-ADRC, loads 0-1000 kg) batched with mujoco.batch, against
+    bare batched stepping of the same models and against the serial loop."""
+    import dataclasses
+
+    import mujoco.batch
+
+    from rnmujoco.batch import BatchedLoop
+    n = int(round(duration_s / params.simulation.control_period_s)) + 1
+    scs = []
+    for kg in np.linspace(0.0, 1000.0, nsim):
+        s = make_scenario("arc", None, params.simulation.control_period_s, 0, float(kg))
+        scs.append(dataclasses.replace(
+            s, t_s=s.t_s[:n], reference_m={c: v[:n] for c, v in s.reference_m.items()},
+            reference_vel_m_s={c: v[:n] for c, v in s.reference_vel_m_s.items()}))
+    n_sub = round(params.simulation.control_period_s / params.simulation.timestep_s)
+    sim_steps = nsim * n * n_sub
+    t0 = time.perf_counter()
+    loops = [make_loop(s, "tf-adrc", params) for s in scs]
+    batch = BatchedLoop(loops)
+    setup = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    out = batch.run()
+    closed = (time.perf_counter() - t0) / sim_steps
+    t0 = time.perf_counter()
+    for _ in range(n * n_sub):          # the same batch, bindings and models, no control
+        batch.batch.step(stage=mujoco.mjtStage.mjSTAGE_VEL)
+    bare_b = (time.perf_counter() - t0) / sim_steps
+    t0 = time.perf_counter()
+    for s in scs[:8]:
+        run_loop(make_loop(s, "tf-adrc", params))
+    serial = (time.perf_counter() - t0) / (8 * n * n_sub)
+    ok = sum(1 for r in out if not isinstance(r, Exception))
+    print(f"batched sweep, {nsim} loads x {duration_s:g} s arc, TF-ADRC, "
+          f"{batch.batch.nthread} threads: {closed * 1e6:.2f} us per simulated step, "
+          f"bare batched stepping {bare_b * 1e6:.2f} us ({closed / bare_b:.2f} x bare batched); "
+          f"serial compiled loop {serial * 1e6:.2f} us per step (set-up included); "
+          f"batch set-up {setup:.1f} s; {ok}/{nsim} runs complete")
 
 
 if __name__ == "__main__":

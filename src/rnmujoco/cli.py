@@ -144,6 +144,36 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(p)
     p.set_defaults(func=_cmd_compare)
 
+    p = sub.add_parser("sweep", help="load x temperature x seed sweeps, batched or on Dask")
+    p.add_argument("--controllers", default="all",
+                   help="comma list of pid, fuzzy-pid, adrc, tf-adrc, or all (default %(default)s)")
+    p.add_argument("--load-kg", default=None, metavar="START:STOP:N",
+                   help="clamp-head loads in kg: START:STOP:N, a comma list or one value "
+                        "(arc only; default: parameters, 500)")
+    p.add_argument("--temperature-c", type=_temperatures, default=None, metavar="T[,T...]",
+                   help="oil temperature(s) in degC (default: parameters, 40)")
+    p.add_argument("--seeds", type=_int_range("seeds", 1, 100000), default=1,
+                   help="seeds 0..N-1 of each grid point (the random-load history; the arc "
+                        "is deterministic) (default %(default)s)")
+    p.add_argument("--case", default="arc",
+                   help="square, sine-load, const-load-sine, random-load or arc "
+                        "(default %(default)s)")
+    p.add_argument("--friction", choices=["on", "off"], default=None,
+                   help="cylinder seal friction (default: parameters, off)")
+    p.add_argument("--out", default="out/sweep", help="output folder (default %(default)s)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the tasks on this Dask scheduler, e.g. tcp://10.0.0.5:8786")
+    p.add_argument("--processes", type=_int_range("processes", 1, 1024), default=1,
+                   help="with no --scheduler: > 1 starts a Dask LocalCluster of this many "
+                        "single-threaded worker processes (default %(default)s: this process)")
+    p.add_argument("--batch-size", type=_int_range("batch-size", 1, 4096), default=64,
+                   help="runs per task, stepped together by mujoco.batch (default %(default)s)")
+    p.add_argument("--serial", action="store_true",
+                   help="run each task's runs one after another instead of batched")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    _add_common(p)
+    p.set_defaults(func=_cmd_sweep)
+
     p = sub.add_parser("demo", help="render the arc-tracking demo video (MP4)")
     p.add_argument("--controller", choices=list(CONTROLLERS), default="tf-adrc",
                    help="controller of both cylinders (default %(default)s)")
@@ -277,6 +307,50 @@ def _cmd_compare(args) -> int:
               "see report.md")
         return 3
     return 0
+
+
+def _cmd_sweep(args) -> int:
+    from .compare import ALL_CASES, resolve_controllers
+    from .params import load_params
+    from .sweep import parse_grid, run_sweep, sweep_specs
+
+    if args.case not in ALL_CASES:
+        raise UserError(f"unknown case {args.case!r}; allowed: {', '.join(ALL_CASES)}")
+    if args.case != "arc" and args.load_kg is not None:
+        raise UserError(f"--load-kg {args.load_kg} does not apply to the bench case "
+                        f"{args.case!r}; allowed: --load-kg with --case arc")
+    if args.scheduler is not None and not args.scheduler.startswith(("tcp://", "tls://",
+                                                                      "inproc://", "ucx://")):
+        raise UserError(f"--scheduler {args.scheduler!r} is not a Dask address; allowed: "
+                        "tcp://HOST:PORT (or tls://, ucx://)")
+    controllers = resolve_controllers(args.controllers)
+    params = load_params(args.params)
+    loads = (parse_grid(args.load_kg, "load") if args.load_kg is not None
+             else [params.arm.clamp_head_load_kg])
+    temps = args.temperature_c or [params.oil.temperature_c]
+    friction = bool(params.friction.enabled) if args.friction is None else args.friction == "on"
+    specs = sweep_specs(args.case, controllers, loads, temps, args.seeds, friction)
+    if args.case == "arc" and args.seeds > 1:
+        print(f"note: the arc is deterministic; its {args.seeds} seeds repeat each run")
+    from tqdm import tqdm
+    bar = tqdm(total=len(specs), desc="sweep", unit="run", disable=None, dynamic_ncols=True)
+
+    def progress(done, total):
+        bar.total = total
+        bar.update(done - bar.n)
+
+    summary = run_sweep(params, specs, args.out, scheduler=args.scheduler,
+                        processes=args.processes, batch_size=args.batch_size,
+                        batched=not args.serial, progress=progress, make_plots=not args.no_plots)
+    bar.close()
+    rate = (f", {summary['runs_per_s']:.2f} runs/s" if summary["runs_per_s"] else "")
+    print(f"{summary['runs']} runs ({summary['skipped']} already done, {summary['made']} made in "
+          f"{summary['wall_s']:.1f} s{rate}); {summary['failed']} diverged or failed; wrote "
+          f"{Path(args.out) / 'sweep.csv'}")
+    for r in summary["results"]:
+        if r["status"] != "ok":
+            print(f"  {r['run_id']}: {r['status']}: {_one_line(r['error'])[:160]}")
+    return 3 if summary["failed"] else 0
 
 
 def _cmd_demo(args) -> int:

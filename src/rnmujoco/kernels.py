@@ -421,22 +421,22 @@ def control_tick(k, kinds, cp, cs, g3, g3n, g2, g2n, ref, ref_vel, loads, has_lo
         arm_gravity_loads(qfrc_bias, act_moment, rownnz, rowadr, colind, act, fl)
     for c in range(kinds.shape[0]):
         y = pos[pidx[c]] - poff[c]
-        r = ref[c, k]
+        r = ref[k, c]
         u[c] = controller_step(kinds[c], cp[c], cs[c], g3, g3n, g2, g2n, r, y, tc)
         if has_load:
-            fl[c] = loads[c, k]
-        rec[c, R_REF, k] = r
-        rec[c, R_POS, k] = y
-        rec[c, R_VEL, k] = vel[pidx[c]]
-        rec[c, R_REFVEL, k] = ref_vel[c, k]
-        rec[c, R_U, k] = u[c]
-        rec[c, R_P1, k] = hs[c, S_P1]
-        rec[c, R_P2, k] = hs[c, S_P2]
-        rec[c, R_F, k] = hs[c, S_F]
-        rec[c, R_LOAD, k] = fl[c]
+            fl[c] = loads[k, c]
+        rec[k, c, R_REF] = r
+        rec[k, c, R_POS] = y
+        rec[k, c, R_VEL] = vel[pidx[c]]
+        rec[k, c, R_REFVEL] = ref_vel[k, c]
+        rec[k, c, R_U] = u[c]
+        rec[k, c, R_P1] = hs[c, S_P1]
+        rec[k, c, R_P2] = hs[c, S_P2]
+        rec[k, c, R_F] = hs[c, S_F]
+        rec[k, c, R_LOAD] = fl[c]
         if record_terms:
             for j in range(cs.shape[1]):
-                terms[c, j, k] = cs[c, j]
+                terms[k, c, j] = cs[c, j]
 
 
 @njit(cache=True)

@@ -253,3 +253,103 @@ def comparison_figures(runs, records, out, params=None, seed=None) -> list:
         paths.append(save_figure(f21, out / "fig21_arc_position.png"))
         paths.append(save_figure(f22, out / "fig22_arc_velocity.png"))
     return paths
+
+
+# ------------------------------------------------------------------ sweeps
+CTRL_COLORS = {"pid": "tab:blue", "fuzzy-pid": "tab:green", "adrc": "tab:orange",
+               "tf-adrc": "tab:red"}
+SWEEP_METRICS = ("rms_error_mm", "max_ss_error_mm", "vel_rms_error_mm_s", "rms_jerk_m_s3")
+
+
+def _sweep_frame(results):
+    """(controller, temperature, load, seed, suffix) -> {metric: value} over complete runs."""
+    rows = {}
+    for res in results:
+        for r in res["records"]:
+            d = r.get("direction")
+            suffix = r["cylinder"] + (f" {d}" if d and d != "both" else "")
+            key = (res["controller"], res["temperature_c"], res["load_kg"], res["seed"], suffix)
+            rows[key] = {k: (np.nan if r.get(k) is None else r[k]) for k in SWEEP_METRICS}
+    return rows
+
+
+def sweep_metric_vs_load(results, metric: str):
+    """``metric`` against clamp-head load, one panel per cylinder (and direction), one line per
+    controller (and oil temperature: line style), the band spanning the seeds' min to max."""
+    rows = _sweep_frame(results)
+    suffixes = sorted({k[4] for k in rows})
+    ctrls = list(dict.fromkeys(k[0] for k in rows))
+    temps = sorted({k[1] for k in rows})
+    styles = ["-", "--", ":", "-."]
+    fig, axes = plt.subplots(1, len(suffixes), figsize=(5.5 * len(suffixes), 4), squeeze=False)
+    for ax, suf in zip(axes[0], suffixes):
+        for c in ctrls:
+            for ti, t in enumerate(temps):
+                loads = sorted({k[2] for k in rows if k[0] == c and k[1] == t and k[4] == suf})
+                vals = [[rows[k][metric] for k in rows if k[0] == c and k[1] == t and k[2] == kg
+                         and k[4] == suf] for kg in loads]
+                if not loads:
+                    continue
+                mean = [np.nanmean(v) if np.isfinite(v).any() else np.nan for v in vals]
+                lo = [np.nanmin(v) if np.isfinite(v).any() else np.nan for v in vals]
+                hi = [np.nanmax(v) if np.isfinite(v).any() else np.nan for v in vals]
+                label = c if len(temps) == 1 else f"{c}, {t:g} °C"
+                ax.plot(loads, mean, styles[ti % len(styles)], color=CTRL_COLORS.get(c),
+                        marker="o", ms=3, label=label)
+                ax.fill_between(loads, lo, hi, color=CTRL_COLORS.get(c), alpha=0.2, lw=0)
+        ax.set_title(f"{metric} — {suf}")
+        ax.set_xlabel("clamp-head load (kg)")
+        ax.set_ylabel(metric)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def sweep_heatmap(results, metric: str):
+    """Mean over seeds of ``metric`` on the load x temperature grid, one panel per controller
+    and cylinder (and direction); None unless both grids have more than one value."""
+    rows = _sweep_frame(results)
+    loads = sorted({k[2] for k in rows})
+    temps = sorted({k[1] for k in rows})
+    if len(loads) < 2 or len(temps) < 2:
+        return None
+    ctrls = list(dict.fromkeys(k[0] for k in rows))
+    suffixes = sorted({k[4] for k in rows})
+    fig, axes = plt.subplots(len(ctrls), len(suffixes), squeeze=False,
+                             figsize=(4.5 * len(suffixes), 3.2 * len(ctrls)))
+    for i, c in enumerate(ctrls):
+        for j, suf in enumerate(suffixes):
+            grid = np.full((len(temps), len(loads)), np.nan)
+            for a, t in enumerate(temps):
+                for b, kg in enumerate(loads):
+                    v = [rows[k][metric] for k in rows if k[0] == c and k[1] == t and k[2] == kg
+                         and k[4] == suf]
+                    if v and np.isfinite(v).any():
+                        grid[a, b] = np.nanmean(v)
+            ax = axes[i][j]
+            im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis",
+                           extent=(loads[0], loads[-1], temps[0], temps[-1]))
+            fig.colorbar(im, ax=ax, label=metric)
+            ax.set_title(f"{c} — {suf}", fontsize=9)
+            ax.set_xlabel("clamp-head load (kg)")
+            ax.set_ylabel("oil temperature (°C)")
+    fig.tight_layout()
+    return fig
+
+
+def sweep_figures(results, out, params=None) -> list:
+    """The sweep's plots into ``out``; returns the paths written."""
+    from .outputs import save_figure
+    paths = []
+    present = {k for res in results for r in res["records"] for k, v in r.items()
+               if v is not None}
+    for metric in SWEEP_METRICS:
+        if metric not in present:
+            continue
+        paths.append(save_figure(sweep_metric_vs_load(results, metric),
+                                 out / f"sweep_{metric}_vs_load.png", params=params))
+        hm = sweep_heatmap(results, metric)
+        if hm is not None:
+            paths.append(save_figure(hm, out / f"sweep_{metric}_heatmap.png", params=params))
+    return paths

@@ -76,17 +76,21 @@ class ClosedLoop:
             raise ValueError("control period must be a whole number of physics steps")
         self.t = np.arange(self.n) * control_period_s
         nc = len(self.cyls)
-        self.ref = np.array([reference_m[c] for c in self.cyls], dtype=float)
-        self.ref_vel = np.array([reference_vel_m_s[c] for c in self.cyls], dtype=float)
+        # tick-major (n, cylinders) arrays: what one tick reads is contiguous
+        tick_major = lambda per_cyl: np.ascontiguousarray(   # noqa: E731
+            np.array([per_cyl[c] for c in self.cyls], dtype=float).T)
+        self.ref = tick_major(reference_m)
+        self.ref_vel = tick_major(reference_vel_m_s)
         self.has_load = load_N is not None
-        self.load = (np.array([load_N.get(c, np.zeros(self.n)) for c in self.cyls], dtype=float)
-                     if self.has_load else np.zeros((nc, 1)))
-        self.rec = np.full((nc, len(QUANTITIES), self.n), np.nan)
+        self.load = (tick_major({c: load_N.get(c, np.zeros(self.n)) for c in self.cyls})
+                     if self.has_load else np.zeros((1, nc)))
+        self.rec = np.full((self.n, nc, len(QUANTITIES)), np.nan)   # tick-major: one tick's
+        # record is contiguous (batches write many simulations' ticks in turn)
         self.record_terms = record_terms
         self.kinds = np.array([controllers[c].kind for c in self.cyls], dtype=np.int64)
         self.cp = np.zeros((nc, K.N_CP))
         self.cs = np.zeros((nc, K.N_CS))
-        self.term_rec = np.full((nc, K.N_CS, self.n if record_terms else 1), np.nan)
+        self.term_rec = np.full((self.n if record_terms else 1, nc, K.N_CS), np.nan)
         grids = [controllers[c].surfaces() for c in self.cyls]
         self.g3, self.g3n = max((g[:2] for g in grids), key=lambda g: g[1])
         self.g2, self.g2n = max((g[2:] for g in grids), key=lambda g: g[1])
@@ -108,14 +112,14 @@ class ClosedLoop:
 
     @property
     def data(self) -> dict[str, dict[str, np.ndarray]]:
-        return {c: {q: self.rec[i, j] for j, q in enumerate(QUANTITIES)}
+        return {c: {q: self.rec[:, i, j] for j, q in enumerate(QUANTITIES)}
                 for i, c in enumerate(self.cyls)}
 
     @property
     def terms(self) -> dict[str, dict[str, np.ndarray]]:
         if not self.record_terms:
             return {}
-        return {c: {name: self.term_rec[i, j] for name, j in
+        return {c: {name: self.term_rec[:, i, j] for name, j in
                     self.controllers[c].term_index.items()} for i, c in enumerate(self.cyls)}
 
     def advance(self, ticks: int) -> None:

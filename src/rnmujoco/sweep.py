@@ -1,0 +1,351 @@
+"""``rnmujoco sweep``: the product of controller, clamp-head load, oil temperature and seed grids.
+
+Execution: the runs are cut into coarse tasks (``batch_size`` runs each). A task rebuilds its
+models from the MJCF and the parameters (never pickled MuJoCo state) and runs its runs batched in
+one process (:mod:`.batch`, ``mujoco.batch``), or one after another with ``batched=False``.
+Tasks run in this process, on a Dask ``LocalCluster`` of ``processes`` single-threaded workers,
+or on an existing Dask cluster (``scheduler="tcp://host:port"``); worker BLAS/OpenMP threads are
+pinned to 1.
+
+Outputs in the sweep folder: ``runs/<run_id>.json`` (each run's spec, status, error and metric
+records, written as it finishes), ``sweep.csv`` (one row per run: the spec, status, error, and
+each of compare's metric keys per cylinder and direction as ``<metric>_<cylinder>[_<direction>]``),
+``sweep-long.csv`` (one row per run, cylinder and direction with compare's metric keys
+unchanged), ``sweep.parquet`` when pyarrow is installed, PNG plots (each metric against load
+per controller with the spread over seeds; load x temperature heat maps) and ``manifest.json``.
+
+Resumable: a run whose JSON exists with the same parameters is not run again, so a sweep
+interrupted and started again with the same arguments runs only what is missing. A run that
+diverges or fails is recorded with its error and does not stop the others.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import DivergenceError, UserError
+from .metrics import RECORD_KEYS, recording_metrics
+from .model import CYLINDERS
+from .outputs import prepare_output_dir, write_csv, write_json, write_manifest
+from .params import Params
+
+__all__ = ["RunSpec", "sweep_specs", "run_specs", "run_sweep", "parse_grid", "PINNED_ENV"]
+
+PINNED_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+              "NUMBA_NUM_THREADS": "1"}
+SPEC_KEYS = ("run_id", "case", "controller", "load_kg", "temperature_c", "seed", "friction")
+STATUS_KEYS = ("status", "error", "wall_s")
+METRICS = tuple(k for k in RECORD_KEYS if k not in ("case", "controller", "cylinder",
+                                                     "direction"))
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of the sweep. ``load_kg`` is the clamp-head load (arm cases)."""
+
+    case: str
+    controller: str
+    load_kg: float
+    temperature_c: float
+    seed: int
+    friction: bool
+
+    @property
+    def run_id(self) -> str:
+        return (f"{self.case}_{self.controller}_{self.load_kg:g}kg_{self.temperature_c:g}C_"
+                f"s{self.seed}_{'fric' if self.friction else 'nofric'}")
+
+
+def parse_grid(text: str, kind: str = "load", lo: float = 0.0) -> list[float]:
+    """START:STOP:N (N values from START to STOP inclusive), a comma list, or one value."""
+    def num(s: str) -> float:
+        try:
+            v = float(s)
+        except ValueError:
+            raise UserError(f"{kind} {s!r} is not a number; allowed: START:STOP:N, a comma list "
+                            "or one value") from None
+        if not math.isfinite(v) or v < lo:
+            raise UserError(f"{kind} {s!r} is not allowed; allowed: a finite value >= {lo:g}")
+        return v
+    if ":" in text:
+        parts = text.split(":")
+        if len(parts) != 3:
+            raise UserError(f"{kind} grid {text!r} is not START:STOP:N")
+        start, stop = num(parts[0]), num(parts[1])
+        try:
+            n = int(parts[2])
+        except ValueError:
+            raise UserError(f"{kind} grid {text!r}: N = {parts[2]!r} is not an integer") from None
+        if not 1 <= n <= 100000:
+            raise UserError(f"{kind} grid {text!r}: N = {n} is not allowed; allowed: 1..100000")
+        if n == 1 and start != stop:
+            raise UserError(f"{kind} grid {text!r}: N = 1 needs START = STOP")
+        return [float(v) for v in np.linspace(start, stop, n)]
+    values = [num(s.strip()) for s in text.split(",") if s.strip()]
+    if not values:
+        raise UserError(f"{kind} grid {text!r} is empty")
+    return values
+
+
+def sweep_specs(case: str, controllers: Sequence[str], loads_kg: Sequence[float],
+                temperatures_c: Sequence[float], seeds: int, friction: bool) -> list[RunSpec]:
+    """The product of the grids, in a fixed order."""
+    return [RunSpec(case, c, float(kg), float(t), s, friction)
+            for t in temperatures_c for kg in loads_kg for c in controllers for s in range(seeds)]
+
+
+# ------------------------------------------------------------------ running (on any worker)
+def _scenarios(spec: RunSpec, params: Params):
+    from .scenarios import make_scenario
+    dt = params.simulation.control_period_s
+    if spec.case == "arc":
+        return {"arm": make_scenario("arc", None, dt, spec.seed, spec.load_kg)}
+    return {c: make_scenario(spec.case, c, dt, spec.seed) for c in CYLINDERS}
+
+
+def _params_for(spec: RunSpec, params: Params) -> Params:
+    from .oil import at_temperature
+    p = params.replace("friction", enabled=1 if spec.friction else 0)
+    return at_temperature(p, spec.temperature_c)
+
+
+def run_specs(specs: Sequence[RunSpec], params: Params, batched: bool = True,
+              nthread: int | None = None) -> list[dict]:
+    """Run ``specs`` (in this process) and return one result dict per spec: the spec, status
+    ("ok", "diverged" or "failed"), error, wall_s (a batch's wall time shared equally) and the
+    metric records (as compare writes them). A batch puts scenarios of the same case and
+    cylinder into one mujoco.batch."""
+    for k, v in PINNED_ENV.items():
+        os.environ.setdefault(k, v)
+    from .runner import make_loop, run_scenario
+    results = {s: {"spec": s, "status": "ok", "error": None, "records": [], "wall_s": 0.0}
+               for s in specs}
+    jobs = []          # (spec, key, scenario, params)
+    for s in specs:
+        try:
+            p = _params_for(s, params)
+            for key, sc in _scenarios(s, p).items():
+                jobs.append((s, key, sc, p))
+        except (UserError, ValueError) as exc:
+            results[s].update(status="failed", error=f"{type(exc).__name__}: {exc}")
+
+    def record(s, sc, rec):
+        res = results[s]
+        if not rec.complete and res["status"] == "ok":
+            res.update(status="diverged", error=rec.error)
+        for r in recording_metrics(rec, sc):
+            r.update(temperature_c=s.temperature_c, friction=s.friction, complete=rec.complete)
+            res["records"].append(r)
+
+    groups: dict[tuple, list] = {}
+    for job in jobs:
+        groups.setdefault((job[2].name, job[1]), []).append(job)
+    for group in groups.values():
+        t0 = time.perf_counter()
+        if batched:
+            from .batch import BatchedLoop
+            try:
+                loops = [make_loop(sc, s.controller, p) for s, _, sc, p in group]
+                outs = BatchedLoop(loops, nthread).run()
+            except Exception as exc:  # a bad batch: fall back to running its runs one by one
+                outs = [exc] * len(group)
+            for (s, _, sc, p), out in zip(group, outs):
+                if isinstance(out, DivergenceError):
+                    out = out.recording
+                elif isinstance(out, Exception):
+                    try:
+                        out = run_scenario(sc, s.controller, p, record_terms=False)
+                    except DivergenceError as exc:
+                        out = exc.recording
+                    except Exception as exc:
+                        results[s].update(status="failed", error=f"{type(exc).__name__}: {exc}")
+                        continue
+                out.info.update(controller=s.controller)
+                record(s, sc, out)
+        else:
+            for s, _, sc, p in group:
+                try:
+                    rec = run_scenario(sc, s.controller, p, record_terms=False)
+                except DivergenceError as exc:
+                    rec = exc.recording
+                except Exception as exc:
+                    results[s].update(status="failed", error=f"{type(exc).__name__}: {exc}")
+                    continue
+                record(s, sc, rec)
+        share = (time.perf_counter() - t0) / len(group)
+        for s, *_ in group:
+            results[s]["wall_s"] += share
+    return [_jsonable(results[s], params) for s in specs]
+
+
+def _jsonable(res: dict, params: Params) -> dict:
+    s = res["spec"]
+    return {**asdict(s), "run_id": s.run_id, "params_sha256": params.sha256,
+            "status": res["status"], "error": res["error"], "wall_s": res["wall_s"],
+            "records": [{k: _clean(v) for k, v in r.items()} for r in res["records"]]}
+
+
+def _clean(v):
+    if isinstance(v, (np.floating, float)):
+        v = float(v)
+        return v if math.isfinite(v) else None
+    if isinstance(v, np.bool_):
+        return bool(v)
+    return v
+
+
+def _task(specs, params, batched, nthread):
+    """One coarse task on a worker (module-level, so that Dask can send it by reference)."""
+    return run_specs(specs, params, batched, nthread)
+
+
+# ------------------------------------------------------------------ the driver
+def _done(out: Path, spec: RunSpec, params: Params) -> dict | None:
+    path = out / "runs" / f"{spec.run_id}.json"
+    try:
+        res = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return res if res.get("params_sha256") == params.sha256 else None
+
+
+def run_sweep(params: Params, specs: Sequence[RunSpec], out: str | Path, *,
+              scheduler: str | None = None, processes: int = 1, batch_size: int = 64,
+              batched: bool = True, progress: Callable[[int, int], None] | None = None,
+              make_plots: bool = True) -> dict:
+    """Run the missing runs of ``specs`` and write the tables, plots and manifest. Returns a
+    summary: counts, wall time, runs per second of the runs made here."""
+    out = prepare_output_dir(out)
+    runs_dir = prepare_output_dir(out / "runs")
+    results: dict[str, dict] = {}
+    todo = []
+    for s in specs:
+        r = _done(out, s, params)
+        if r is None:
+            todo.append(s)
+        else:
+            results[s.run_id] = r
+    n_total, n_skipped = len(specs), len(results)
+    if progress:
+        progress(n_skipped, n_total)
+    t0 = time.perf_counter()
+
+    def finished(batch_results):
+        for r in batch_results:
+            write_json(runs_dir / f"{r['run_id']}.json", r)
+            results[r["run_id"]] = r
+        if progress:
+            progress(len(results), n_total)
+
+    if todo and (scheduler or processes > 1):
+        _run_on_dask(todo, batch_size, params, batched, scheduler, processes, finished)
+    else:
+        for chunk in _chunks(todo, batch_size, 1):
+            finished(run_specs(chunk, params, batched, None))
+    wall = time.perf_counter() - t0
+    ordered = [results[s.run_id] for s in specs]
+    files = write_tables(out, ordered)
+    if make_plots:
+        from .plots import sweep_figures
+        files += sweep_figures(ordered, out, params)
+    write_manifest(out, files, params, None, runs=n_total, runs_made=len(todo),
+                   scheduler=scheduler, processes=processes, batched=batched,
+                   batch_size=batch_size)
+    return {"runs": n_total, "skipped": n_skipped, "made": len(todo), "wall_s": wall,
+            "runs_per_s": (len(todo) / wall) if todo and wall > 0 else None,
+            "failed": sum(r["status"] != "ok" for r in ordered), "files": files,
+            "results": ordered}
+
+
+def _chunks(todo: list, batch_size: int, workers: int) -> list[list]:
+    """Tasks of at most ``batch_size`` runs, at least one per worker when there are enough."""
+    size = max(1, min(batch_size, math.ceil(len(todo) / max(1, workers))))
+    return [todo[i:i + size] for i in range(0, len(todo), size)]
+
+
+def _run_on_dask(todo, batch_size, params, batched, scheduler, processes, finished) -> None:
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError as exc:  # pragma: no cover - a declared dependency
+        raise UserError(f"dask.distributed is needed for --scheduler/--processes: {exc}")
+    cluster = None
+    try:
+        if scheduler:
+            try:
+                client = Client(scheduler, timeout="10s")
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise UserError(f"cannot reach the Dask scheduler {scheduler!r}: {exc}; allowed: "
+                                "the tcp://HOST:PORT of a running 'dask scheduler'") from None
+        else:
+            cluster = LocalCluster(n_workers=processes, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, env=dict(PINNED_ENV))
+            client = Client(cluster)
+        with client:
+            workers = max(1, sum(client.nthreads().values()))
+            futures = [client.submit(_task, chunk, params, batched, 1, pure=False)
+                       for chunk in _chunks(todo, batch_size, workers)]
+            for fut in as_completed(futures):
+                finished(fut.result())
+    finally:
+        if cluster is not None:
+            cluster.close()
+
+
+def _suffix(r: dict) -> str:
+    d = r.get("direction")
+    return r["cylinder"] + (f"_{d}" if d and d != "both" else "")
+
+
+def write_tables(out: Path, results: Sequence[dict]) -> list[Path]:
+    """sweep.csv (one row per run), sweep-long.csv (per run, cylinder, direction), and
+    sweep.parquet if pyarrow is installed."""
+    suffixes: list[str] = []
+    for res in results:
+        for r in res["records"]:
+            if _suffix(r) not in suffixes:
+                suffixes.append(_suffix(r))
+    wide_cols = [*SPEC_KEYS, *STATUS_KEYS] + [f"{m}_{s}" for s in suffixes for m in METRICS]
+    wide = {k: [] for k in wide_cols}
+    long_cols = [*SPEC_KEYS, *STATUS_KEYS, "cylinder", "direction", *METRICS, "complete"]
+    long = {k: [] for k in long_cols}
+    for res in results:
+        by = {_suffix(r): r for r in res["records"]}
+        for k in (*SPEC_KEYS, *STATUS_KEYS):
+            wide[k].append(_cell(res.get(k)))
+        for s in suffixes:
+            for m in METRICS:
+                wide[f"{m}_{s}"].append(_cell(by.get(s, {}).get(m)))
+        for r in res["records"]:
+            for k in (*SPEC_KEYS, *STATUS_KEYS):
+                long[k].append(_cell(res.get(k)))
+            for k in ("cylinder", "direction", *METRICS, "complete"):
+                long[k].append(_cell(r.get(k)))
+    objects = lambda cols: {k: np.array(v, dtype=object) for k, v in cols.items()}  # noqa: E731
+    files = [write_csv(out / "sweep.csv", objects(wide)),
+             write_csv(out / "sweep-long.csv", objects(long))]
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        return files
+    from .outputs import atomic_path
+    table = pa.table({k: [None if v == "" else v for v in col] for k, col in wide.items()})
+    with atomic_path(out / "sweep.parquet") as tmp:
+        pq.write_table(table, tmp)
+    return files + [out / "sweep.parquet"]
+
+
+def _cell(v):
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return str(v)
+    return v

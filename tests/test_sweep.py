@@ -1,0 +1,115 @@
+"""Sweeps: local batched vs a real Dask LocalCluster, resuming, failed runs kept."""
+
+import csv
+
+import pytest
+
+from rnmujoco import sweep as S
+from rnmujoco.cli import main
+
+LOADS = [0.0, 500.0, 1000.0]
+CONTROLLERS = ["pid", "tf-adrc"]
+
+
+def _table(path):
+    """sweep.csv without the wall-time column (the only one that may differ)."""
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    for r in rows:
+        r.pop("wall_s")
+    return rows
+
+
+@pytest.fixture(scope="module")
+def specs():
+    return S.sweep_specs("arc", CONTROLLERS, LOADS, [40.0], 2, False)
+
+
+@pytest.fixture(scope="module")
+def local(tmp_path_factory, params, specs):
+    out = tmp_path_factory.mktemp("local")
+    summary = S.run_sweep(params, specs, out, make_plots=False)
+    return out, summary
+
+
+def test_local_sweep_has_one_row_per_run_with_compare_metric_keys(local, specs):
+    out, summary = local
+    assert summary["made"] == 12 and summary["failed"] == 0
+    rows = _table(out / "sweep.csv")
+    assert [r["run_id"] for r in rows] == [s.run_id for s in specs]
+    for key in ("rms_error_mm_AC", "rms_error_mm_DE", "vel_rms_error_mm_s_DE", "rms_jerk_m_s3_AC"):
+        assert all(float(r[key]) > 0 for r in rows)
+    # heavier clamp head, larger DE error for each controller (physics, not a threshold)
+    for c in CONTROLLERS:
+        de = [float(r["rms_error_mm_DE"]) for r in rows if r["controller"] == c and r["seed"] == "0"]
+        assert de == sorted(de)
+    long = list(csv.DictReader(open(out / "sweep-long.csv")))
+    assert len(long) == 24 and {"cylinder", "rms_error_mm", "load_kg"} <= set(long[0])
+
+
+def test_dask_local_cluster_gives_the_identical_table(local, params, specs, tmp_path):
+    from dask.distributed import LocalCluster
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None, env=dict(S.PINNED_ENV)) as cluster:
+        summary = S.run_sweep(params, specs, tmp_path, scheduler=cluster.scheduler_address,
+                              batch_size=4, make_plots=False)
+    assert summary["made"] == 12
+    assert _table(tmp_path / "sweep.csv") == _table(local[0] / "sweep.csv")
+
+
+def test_interrupted_sweep_runs_only_what_is_missing(local, params, specs, tmp_path):
+    out, _ = local
+    import shutil
+    shutil.copytree(out / "runs", tmp_path / "runs")
+    missing = [specs[1], specs[6], specs[11]]
+    for s in missing:
+        (tmp_path / "runs" / f"{s.run_id}.json").unlink()
+    summary = S.run_sweep(params, specs, tmp_path, make_plots=False)
+    assert summary["skipped"] == 9 and summary["made"] == 3
+    assert _table(tmp_path / "sweep.csv") == _table(out / "sweep.csv")
+
+
+def test_runs_of_other_parameters_are_not_reused(local, params, specs, tmp_path):
+    import shutil
+    shutil.copytree(local[0] / "runs", tmp_path / "runs")
+    other = params.replace("controllers.pid", kp=params.controller("pid").kp * 0.5)
+    summary = S.run_sweep(other, specs[:2], tmp_path, make_plots=False)
+    assert summary["made"] == 2
+
+
+def test_a_failed_run_is_recorded_and_the_others_go_on(params, tmp_path, monkeypatch):
+    real = S._params_for
+
+    def failing(spec, p):
+        if spec.load_kg == 500.0:
+            raise ValueError("oil table has no entry")
+        return real(spec, p)
+
+    monkeypatch.setattr(S, "_params_for", failing)
+    specs = S.sweep_specs("arc", ["adrc"], LOADS, [40.0], 1, False)
+    summary = S.run_sweep(params, specs, tmp_path, make_plots=False)
+    status = {r["load_kg"]: (r["status"], r["error"]) for r in summary["results"]}
+    assert status[500.0] == ("failed", "ValueError: oil table has no entry")
+    assert status[0.0][0] == status[1000.0][0] == "ok"
+    rows = _table(tmp_path / "sweep.csv")
+    assert [r["status"] for r in rows] == ["ok", "failed", "ok"]
+
+
+@pytest.mark.parametrize("text,values", [("0:1000:3", [0.0, 500.0, 1000.0]),
+                                         ("250", [250.0]), ("0, 750", [0.0, 750.0])])
+def test_grid_syntax(text, values):
+    assert S.parse_grid(text) == values
+
+
+@pytest.mark.parametrize("argv,msg", [
+    (["--load-kg", "0:1000"], "is not START:STOP:N"),
+    (["--load-kg", "0:1000:x"], "is not an integer"),
+    (["--load-kg", "-5"], "allowed: a finite value >= 0"),
+    (["--case", "square", "--load-kg", "500"], "does not apply to the bench case"),
+    (["--scheduler", "localhost:8786"], "is not a Dask address"),
+    (["--case", "bogus"], "unknown case 'bogus'"),
+])
+def test_bad_sweep_arguments_are_one_line_errors(argv, msg, tmp_path, capsys):
+    assert main(["sweep", *argv, "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert msg in err and "\n" not in err and err.startswith("rnmujoco: error:")
