@@ -146,9 +146,10 @@ def test_arc_under_load_finishes_tracks_and_holds_with_static_pressures(params, 
             e = (rec.data[c]["ref_m"] - rec.data[c]["pos_m"])[1000:20001] * 1e3
             assert np.max(np.abs(e)) < ARC_MAX_ERROR_MM[load], (load, c, np.max(np.abs(e)))
         # at rest after the round trip: the rod force is what statics (MuJoCo) needs; the ADRC
-        # pair keep a small limit cycle at rest (up to 1.7 % in the mean force, README)
-        f = {c: rec.data[c]["force_N"][-500:].mean() for c in ("AC", "DE")}
-        need = {c: rec.data[c]["load_N"][-500:].mean() for c in ("AC", "DE")}
+        # pair keep a small limit cycle at rest (rod velocity ~4 mm/s RMS), so average over the
+        # last 2 s of the hold, several of its periods (0.5 s caught part of one: 2.6 % off)
+        f = {c: rec.data[c]["force_N"][-2000:].mean() for c in ("AC", "DE")}
+        need = {c: rec.data[c]["load_N"][-2000:].mean() for c in ("AC", "DE")}
         for c in ("AC", "DE"):
             assert f[c] == pytest.approx(need[c], rel=0.025), (load, c)
         end_forces.append(f)
