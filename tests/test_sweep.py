@@ -95,6 +95,29 @@ def test_a_failed_run_is_recorded_and_the_others_go_on(params, tmp_path, monkeyp
     assert [r["status"] for r in rows] == ["ok", "failed", "ok"]
 
 
+def test_a_failed_dask_task_keeps_its_runs_and_a_resume_retries_them(params, tmp_path,
+                                                                    monkeypatch):
+    from dask.distributed import LocalCluster
+    real = S.run_specs
+    specs = S.sweep_specs("arc", ["pid"], LOADS, [40.0], 1, False)
+
+    def dying(chunk, *a):
+        if any(s.load_kg == 500.0 for s in chunk):
+            raise RuntimeError("worker lost")
+        return real(chunk, *a)
+
+    monkeypatch.setattr(S, "run_specs", dying)   # in-process workers see the patch
+    with LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cluster:
+        summary = S.run_sweep(params, specs, tmp_path, scheduler=cluster.scheduler_address,
+                              batch_size=1, make_plots=False)
+    status = {r["load_kg"]: (r["status"], r["error"]) for r in summary["results"]}
+    assert status[500.0] == ("failed", "task failed: RuntimeError: worker lost")
+    assert status[0.0][0] == status[1000.0][0] == "ok"
+    monkeypatch.setattr(S, "run_specs", real)
+    again = S.run_sweep(params, specs, tmp_path, make_plots=False)
+    assert again["made"] == 1 and again["failed"] == 0
+
+
 @pytest.mark.parametrize("text,values", [("0:1000:3", [0.0, 500.0, 1000.0]),
                                          ("250", [250.0]), ("0, 750", [0.0, 750.0])])
 def test_grid_syntax(text, values):

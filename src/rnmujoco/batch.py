@@ -77,21 +77,25 @@ class BatchedLoop:
         self.colind = d0.moment_colind.astype(np.int64)
 
         stack = lambda f: np.ascontiguousarray(np.stack([f(lp) for lp in loops]))  # noqa: E731
+        # per-tick arrays tick-major across the batch (tick, simulation, ...)
+        ticks = lambda f: np.ascontiguousarray(np.stack([f(lp) for lp in loops], axis=1))  # noqa: E731
         self.kinds = stack(lambda lp: lp.kinds)
         self.cp = stack(lambda lp: lp.cp)
         self.cs = stack(lambda lp: lp.cs)
-        self.ref = stack(lambda lp: lp.ref)
-        self.ref_vel = stack(lambda lp: lp.ref_vel)
+        self.ref = ticks(lambda lp: lp.ref)
+        self.ref_vel = ticks(lambda lp: lp.ref_vel)
         self.has_load = first.has_load
-        self.load = stack(lambda lp: lp.load)
+        self.load = ticks(lambda lp: lp.load)
         self.hp = stack(lambda lp: lp.plant.hp)
         self.hs = stack(lambda lp: lp.plant.hs)
         self.nsub = stack(lambda lp: lp.plant.nsub)
         self.u = np.zeros((self.nsim, len(first.cyls)))
         self.fl = np.zeros((self.nsim, len(first.cyls)))
         self.record_terms = first.record_terms
-        self.rec = np.full((self.nsim,) + first.rec.shape, np.nan)
-        self.term_rec = np.full((self.nsim,) + first.term_rec.shape, np.nan)
+        n0, *rest = first.rec.shape
+        self.rec = np.full((n0, self.nsim, *rest), np.nan)
+        t0, *trest = first.term_rec.shape
+        self.term_rec = np.full((t0, self.nsim, *trest), np.nan)
         # the fuzzy grids (one TF-ADRC grid, one fuzzy-PID grid) of whichever loops use them
         self.g3, self.g3n = max(((lp.g3, lp.g3n) for lp in loops), key=lambda g: g[1])
         self.g2, self.g2n = max(((lp.g2, lp.g2n) for lp in loops), key=lambda g: g[1])
@@ -141,8 +145,8 @@ class BatchedLoop:
 
     def _result(self, b: int) -> Recording | DivergenceError:
         lp = self.loops[b]
-        lp.rec[...] = self.rec[b]
-        lp.term_rec[...] = self.term_rec[b]
+        lp.rec[...] = self.rec[:, b]
+        lp.term_rec[...] = self.term_rec[:, b]
         lp.plant.hs[...] = self.hs[b]
         lp.cs[...] = self.cs[b]
         lp.k = int(self.ticks_done[b])

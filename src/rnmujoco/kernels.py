@@ -469,13 +469,15 @@ def run_ticks(k0, k1, n_sub, dt, tc, fn1, fn2, m_addr, d_addr,
 def batch_control_tick(k, kinds, cp, cs, g3, g3n, g2, g2n, ref, ref_vel, loads, has_load,
                        pos, vel, pidx, poff, hs, u, fl, arm, qfrc_bias, act_moment, rownnz,
                        rowadr, colind, act, rec, terms, record_terms, tc, alive):
-    """:func:`control_tick` for every live simulation b of a batch (leading axis b)."""
+    """:func:`control_tick` for every live simulation b of a batch: state arrays have b first,
+    the per-tick arrays (references, loads, records) have the tick first and b second, so that
+    one tick of the whole batch reads and writes contiguous memory."""
     for b in range(kinds.shape[0]):
         if alive[b]:
-            control_tick(k, kinds[b], cp[b], cs[b], g3, g3n, g2, g2n, ref[b], ref_vel[b],
-                         loads[b], has_load, pos[b], vel[b], pidx, poff, hs[b], u[b], fl[b], arm,
-                         qfrc_bias[b], act_moment[b], rownnz, rowadr, colind, act, rec[b],
-                         terms[b], record_terms, tc)
+            control_tick(k, kinds[b], cp[b], cs[b], g3, g3n, g2, g2n, ref[:, b], ref_vel[:, b],
+                         loads[:, b], has_load, pos[b], vel[b], pidx, poff, hs[b], u[b], fl[b],
+                         arm, qfrc_bias[b], act_moment[b], rownnz, rowadr, colind, act,
+                         rec[:, b], terms[:, b], record_terms, tc)
 
 
 @njit(cache=True)

@@ -16,7 +16,9 @@ per controller with the spread over seeds; load x temperature heat maps) and ``m
 
 Resumable: a run whose JSON exists with the same parameters is not run again, so a sweep
 interrupted and started again with the same arguments runs only what is missing. A run that
-diverges or fails is recorded with its error and does not stop the others.
+diverges or fails is recorded with its error and does not stop the others; a task that fails as
+a whole (e.g. its Dask worker died) records its runs as failed ("task failed: ...") and a resumed
+sweep runs them again.
 """
 
 from __future__ import annotations
@@ -193,6 +195,11 @@ def _jsonable(res: dict, params: Params) -> dict:
             "records": [{k: _clean(v) for k, v in r.items()} for r in res["records"]]}
 
 
+def _failed(spec: RunSpec, params: Params, error: str) -> dict:
+    return _jsonable({"spec": spec, "status": "failed", "error": error, "records": [],
+                      "wall_s": 0.0}, params)
+
+
 def _clean(v):
     if isinstance(v, (np.floating, float)):
         v = float(v)
@@ -214,7 +221,11 @@ def _done(out: Path, spec: RunSpec, params: Params) -> dict | None:
         res = json.loads(path.read_text())
     except (OSError, ValueError):
         return None
-    return res if res.get("params_sha256") == params.sha256 else None
+    if res.get("params_sha256") != params.sha256:
+        return None
+    if str(res.get("error") or "").startswith("task failed:"):
+        return None        # the infrastructure failed, not the run: try it again
+    return res
 
 
 def run_sweep(params: Params, specs: Sequence[RunSpec], out: str | Path, *,
@@ -290,10 +301,15 @@ def _run_on_dask(todo, batch_size, params, batched, scheduler, processes, finish
             client = Client(cluster)
         with client:
             workers = max(1, sum(client.nthreads().values()))
-            futures = [client.submit(_task, chunk, params, batched, 1, pure=False)
-                       for chunk in _chunks(todo, batch_size, workers)]
-            for fut in as_completed(futures):
-                finished(fut.result())
+            chunks = {}
+            for chunk in _chunks(todo, batch_size, workers):
+                chunks[client.submit(_task, chunk, params, batched, 1, pure=False)] = chunk
+            for fut in as_completed(list(chunks)):
+                try:
+                    finished(fut.result())
+                except Exception as exc:   # the task itself failed (e.g. its worker died):
+                    error = f"task failed: {type(exc).__name__}: {exc}"   # keep its runs
+                    finished([_failed(s, params, error) for s in chunks[fut]])
     finally:
         if cluster is not None:
             cluster.close()
