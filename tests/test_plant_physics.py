@@ -212,3 +212,13 @@ def test_arm_random_valve_commands_raise_no_mujoco_warning(params):
         plant.step(u)
         plant.check()
     assert all(plant.d.warning[i].number == 0 for i in range(len(plant.d.warning)))
+
+
+@pytest.mark.parametrize("load_kg", [0.0, 500.0, 1000.0])
+def test_recorded_arm_load_at_rest_is_mujoco_inverse_dynamics(params, load_kg):
+    """The closed loop records the arm's load on each rod from qfrc_bias and the sparse
+    actuator moments (compiled); at rest that must be what mj_inverse needs to hold the pose."""
+    from rnmujoco.plant import ArmPlant
+    plant = ArmPlant(params, load_kg)
+    np.testing.assert_allclose(plant.gravity_load_forces(), plant.static_cylinder_forces(),
+                               rtol=1e-9)

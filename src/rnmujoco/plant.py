@@ -261,13 +261,15 @@ class ArmPlant(Plant):
         mujoco.mj_forward(m, d)
         return np.linalg.solve(moment.T, tau)
 
-    def gravity_load_forces(self) -> np.ndarray:
+    def gravity_load_forces(self) -> tuple[float, float]:
         """Rod forces [N] that would balance gravity and velocity-dependent forces right now
-        (from qfrc_bias, computed by mj_step1/mj_forward): the arm's load on each cylinder."""
-        (a, b), (c, d) = self.moment_arms()[:, :2]   # rows: AC, DE; columns: theta1, theta2
-        t1, t2 = self.d.qfrc_bias[0], self.d.qfrc_bias[1]
-        det = a * d - b * c                          # solve [[a, c], [b, d]] F = (t1, t2)
-        return ((d * t1 - c * t2) / det, (a * t2 - b * t1) / det)
+        (from qfrc_bias, computed by mj_step1/mj_forward): the arm's load on each cylinder.
+        Solves moment[:, :2]^T F = qfrc_bias[:2] (:func:`rnmujoco.kernels.arm_gravity_loads`,
+        the same code the closed loop records with)."""
+        d, out = self.d, np.zeros(2)
+        K.arm_gravity_loads(d.qfrc_bias, d.actuator_moment, d.moment_rownnz, d.moment_rowadr,
+                            d.moment_colind, self.act, out)
+        return float(out[0]), float(out[1])
 
     def _record_loads(self, forces) -> None:
         for n, f in zip(CYLINDERS, forces):
