@@ -328,8 +328,10 @@ def sweep_heatmap(results, metric: str):
                     if v and np.isfinite(v).any():
                         grid[a, b] = np.nanmean(v)
             ax = axes[i][j]
-            im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis",
-                           extent=(loads[0], loads[-1], temps[0], temps[-1]))
+            # one cell per grid point, centred on its load and temperature
+            im = ax.pcolormesh(loads, temps, grid, shading="nearest", cmap="viridis")
+            ax.set_xticks(loads if len(loads) <= 8 else loads[::max(1, len(loads) // 6)])
+            ax.set_yticks(temps)
             fig.colorbar(im, ax=ax, label=metric)
             ax.set_title(f"{c} — {suf}", fontsize=9)
             ax.set_xlabel("clamp-head load (kg)")
