@@ -120,11 +120,13 @@ def _params_for(spec: RunSpec, params: Params) -> Params:
 
 
 def run_specs(specs: Sequence[RunSpec], params: Params, batched: bool = True,
-              nthread: int | None = None) -> list[dict]:
+              nthread: int | None = None,
+              progress: Callable[[float], None] | None = None) -> list[dict]:
     """Run ``specs`` (in this process) and return one result dict per spec: the spec, status
     ("ok", "diverged" or "failed"), error, wall_s (a batch's wall time shared equally) and the
     metric records (as compare writes them). A batch puts scenarios of the same case and
-    cylinder into one mujoco.batch."""
+    cylinder into one mujoco.batch. ``progress(fraction)`` reports the fraction of the runs'
+    simulated time done, a few times per simulated second."""
     for k, v in PINNED_ENV.items():
         os.environ.setdefault(k, v)
     from .runner import make_loop, run_scenario
@@ -150,13 +152,21 @@ def run_specs(specs: Sequence[RunSpec], params: Params, batched: bool = True,
     groups: dict[tuple, list] = {}
     for job in jobs:
         groups.setdefault((job[2].name, job[1]), []).append(job)
+    n_jobs = max(1, len(jobs))
+    done_jobs = 0
+
+    def tick(k, n, size):
+        if progress is not None:
+            progress((done_jobs + size * min(k, n) / n) / n_jobs)
+
     for group in groups.values():
         t0 = time.perf_counter()
         if batched:
             from .batch import BatchedLoop
             try:
                 loops = [make_loop(sc, s.controller, p) for s, _, sc, p in group]
-                outs = BatchedLoop(loops, nthread).run()
+                n = loops[0].n
+                outs = BatchedLoop(loops, nthread).run(lambda k: tick(k, n, len(group)))
             except Exception as exc:  # a bad batch: fall back to running its runs one by one
                 outs = [exc] * len(group)
             for (s, _, sc, p), out in zip(group, outs):
@@ -173,7 +183,7 @@ def run_specs(specs: Sequence[RunSpec], params: Params, batched: bool = True,
                 out.info.update(controller=s.controller)
                 record(s, sc, out)
         else:
-            for s, _, sc, p in group:
+            for i, (s, _, sc, p) in enumerate(group):
                 try:
                     rec = run_scenario(sc, s.controller, p, record_terms=False)
                 except DivergenceError as exc:
@@ -182,6 +192,9 @@ def run_specs(specs: Sequence[RunSpec], params: Params, batched: bool = True,
                     results[s].update(status="failed", error=f"{type(exc).__name__}: {exc}")
                     continue
                 record(s, sc, rec)
+                tick(i + 1, len(group), len(group))
+        done_jobs += len(group)
+        tick(0, 1, 0)
         share = (time.perf_counter() - t0) / len(group)
         for s, *_ in group:
             results[s]["wall_s"] += share
@@ -260,7 +273,10 @@ def run_sweep(params: Params, specs: Sequence[RunSpec], out: str | Path, *,
         _run_on_dask(todo, batch_size, params, batched, scheduler, processes, finished)
     else:
         for chunk in _chunks(todo, batch_size, 1):
-            finished(run_specs(chunk, params, batched, None))
+            base = len(results)
+            partial = (lambda f, base=base, size=len(chunk):          # noqa: E731
+                       progress(base + f * size, n_total)) if progress else None
+            finished(run_specs(chunk, params, batched, None, partial))
     wall = time.perf_counter() - t0
     ordered = [results[s.run_id] for s in specs]
     files = write_tables(out, ordered)
