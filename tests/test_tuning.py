@@ -48,3 +48,12 @@ def test_equal_evaluations_for_different_dimensions(params):
     # 3-dim PID and 8-dim fuzzy PID get the same count (one population size for all)
     assert tune_(params, "pid", budget=10, case="square").evaluations == 10
     assert tune_(params, "fuzzy-pid", budget=10, case="square").evaluations == 10
+
+
+def test_restarts_keep_the_best_of_independent_seeded_runs(params):
+    one = [tune(params, "pid", budget=10, case="square", seed=3 + i) for i in range(2)]
+    both = tune(params, "pid", budget=10, case="square", seed=3, restarts=2)
+    assert both.restart_costs == [r.best_cost for r in one]
+    assert both.best_cost == min(r.best_cost for r in one)
+    assert both.evaluations == 20
+    assert "--restarts 2" in params_to_toml(both)

@@ -115,6 +115,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--case", choices=list(TRAINING_CASES), default="square+arc",
                    help="training case(s); bench cases run on both cylinders (default %(default)s)")
     p.add_argument("--seed", type=_int_range("seed", 0, 2 ** 32 - 1), default=0)
+    p.add_argument("--restarts", type=_int_range("restarts", 1, 100), default=1,
+                   help="independent optimiser runs (seeds SEED, SEED+1, ...) of --budget "
+                        "evaluations each; the best is kept (default %(default)s)")
     p.add_argument("--workers", type=_int_range("workers", 1, 64), default=2,
                    help="processes evaluating candidates (default %(default)s)")
     p.add_argument("--out", default=None,
@@ -244,7 +247,7 @@ def _cmd_tune(args) -> int:
 
     params = load_params(args.params)
     out = check_writable_file(args.out or f"out/tuned-{args.controller}.toml", (".toml",))
-    bar = _progress_bar(args.budget, f"tune {args.controller}")
+    bar = _progress_bar(args.budget * args.restarts, f"tune {args.controller}")
     last = [0]
 
     def progress(n):
@@ -253,7 +256,7 @@ def _cmd_tune(args) -> int:
 
     t0 = time.perf_counter()
     result = tune(params, args.controller, args.budget, args.case, args.seed, args.workers,
-                  progress)
+                  progress, restarts=args.restarts)
     bar.close()
     write_text(out, params_to_toml(result))
     print(f"{args.controller}: training cost J on {args.case} {result.start_cost:.1f} -> "

@@ -121,6 +121,8 @@ class TuneResult:
     best_cost: float
     values: dict[str, float]
     params: Params
+    restarts: int = 1
+    restart_costs: list[float] | None = None
 
 
 class _Objective:
@@ -155,7 +157,26 @@ def population_for(budget: int) -> int:
 
 
 def tune(params: Params, controller: str, budget: int = 300, case: str = "square+arc",
-         seed: int = 0, workers: int = 1, progress=None) -> TuneResult:
+         seed: int = 0, workers: int = 1, progress=None, restarts: int = 1) -> TuneResult:
+    """Tune ``controller``: ``restarts`` independent DE runs (optimiser seeds seed, seed + 1,
+    ...; the training case keeps ``seed``) of exactly ``budget`` evaluations each, the best
+    kept. ``progress(n)`` gets the evaluations done so far."""
+    if not isinstance(restarts, int) or restarts < 1:
+        raise UserError(f"--restarts {restarts!r} is not allowed; allowed: an integer >= 1")
+    results = []
+    for i in range(restarts):
+        done = i * budget
+        results.append(_tune_once(params, controller, budget, case, seed, seed + i, workers,
+                                  (lambda n, done=done: progress(done + n)) if progress else None))
+    best = min(results, key=lambda r: r.best_cost)
+    best.restarts = restarts
+    best.restart_costs = [r.best_cost for r in results]
+    best.evaluations = sum(r.evaluations for r in results)
+    return best
+
+
+def _tune_once(params: Params, controller: str, budget: int, case: str, seed: int,
+               optimiser_seed: int, workers: int, progress) -> TuneResult:
     from scipy.optimize import differential_evolution
     if controller not in SEARCH_SPACES:
         raise UserError(f"unknown controller {controller!r}; allowed: {', '.join(SEARCH_SPACES)}")
@@ -174,7 +195,7 @@ def tune(params: Params, controller: str, budget: int = 300, case: str = "square
     from scipy.stats import qmc
     lo = np.array([b[0] for b in bounds])
     hi = np.array([b[1] for b in bounds])
-    init = qmc.scale(qmc.LatinHypercube(d=dims, seed=seed).random(pop), lo, hi)
+    init = qmc.scale(qmc.LatinHypercube(d=dims, seed=optimiser_seed).random(pop), lo, hi)
     init[0] = np.clip(x0, lo, hi)
     objective = _Objective(params, controller, case, seed, space)
     start_cost = _cost_of(params, controller, case, seed)   # the actual start, unclipped
@@ -186,7 +207,7 @@ def tune(params: Params, controller: str, budget: int = 300, case: str = "square
             progress(min(evaluations[0], budget))
         return False
 
-    res = differential_evolution(objective, bounds, maxiter=maxiter, seed=seed,
+    res = differential_evolution(objective, bounds, maxiter=maxiter, seed=optimiser_seed,
                                  polish=False, init=init, tol=0.0, atol=0.0,
                                  workers=workers, updating="deferred" if workers != 1 else
                                  "immediate", callback=callback)
@@ -209,9 +230,12 @@ def params_to_toml(result: TuneResult) -> str:
         f"# base parameters: {prov['params_file'] or 'defaults'}; tuned parameters sha256 "
         f"{result.params.sha256}; seed {result.seed}",
         f"# rnmujoco tune --controller {result.controller} --case {result.case} "
-        f"--budget {result.budget} --seed {result.seed}",
+        f"--budget {result.budget} --seed {result.seed}"
+        + (f" --restarts {result.restarts}" if result.restarts > 1 else ""),
         f"# training cost J: start {result.start_cost:.6g} -> tuned {result.best_cost:.6g} "
-        f"({result.evaluations} closed-loop evaluations)",
+        f"({result.evaluations} closed-loop evaluations)"
+        + (f"; per restart: {', '.join(f'{c:.6g}' for c in result.restart_costs)}"
+           if result.restarts > 1 else ""),
         f"[controllers.{result.controller}]",
     ]
     for k, v in vars(c).items():
