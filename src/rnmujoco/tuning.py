@@ -14,8 +14,12 @@ the full arm on the arc at the nominal clamp-head load, so that one parameter se
 paper; a controller tuned on the bench alone can limit-cycle on the arm.
 
 Cost of one evaluation, summed over every cylinder of every training run:
-    J = IAE (mm s) + 50 rms(u)/u_max + 200 (fraction of time |u| at the limit),
-and 1e6 if any run diverges.
+    J = IAE (mm s) + 50 rms(u)/u_max + 200 (fraction of time |u| at the limit)
+        + 1000 rms(du)/u_max   (du: change of u per control period),
+and 1e6 if any run diverges. The last term is a control-rate penalty, as in MPC costs: without it
+every ADRC optimum we found rang on the arm (RMS rod jerk 300-1000 m/s^3 against 3 for the PIDs,
+README "Tuning"), because a limit cycle of a few mm/s costs almost no IAE. Its weight makes a
+1 % of u_max RMS change per period cost 10, about the IAE of 1 mm held for 10 s.
 """
 
 from __future__ import annotations
@@ -50,7 +54,7 @@ SEARCH_SPACES: dict[str, dict[str, tuple[float, float, bool]]] = {
                 "ku_V": (0.1, 300.0, True)},
 }
 
-W_EFFORT, W_SAT, DIVERGED = 50.0, 200.0, 1e6
+W_EFFORT, W_SAT, W_RATE, DIVERGED = 50.0, 200.0, 1000.0, 1e6
 
 
 def _training_scenarios(case: str, dt: float, seed: int, load_kg: float):
@@ -78,9 +82,10 @@ def _cost_of(params: Params, controller: str, case: str, seed: int) -> float:
             iae = float(np.sum(np.abs(e)) * dt * 1e3)
             effort = float(np.sqrt(np.mean(u ** 2)) / umax)
             sat = float(np.mean(np.abs(u) >= umax * (1 - 1e-9)))
+            rate = float(np.sqrt(np.mean(np.diff(u) ** 2)) / umax) if len(u) > 1 else 0.0
             if not math.isfinite(iae):
                 return DIVERGED
-            total += iae + W_EFFORT * effort + W_SAT * sat
+            total += iae + W_EFFORT * effort + W_SAT * sat + W_RATE * rate
     return total
 
 

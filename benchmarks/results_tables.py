@@ -1,0 +1,80 @@
+"""The README's results tables, computed from compare runs (so that every number has a run).
+
+    rnmujoco compare --case all --out out/compare-all
+    rnmujoco compare --case arc --params params/adrc-start-fix.toml --no-plots --out out/startfix
+    .venv/bin/python benchmarks/results_tables.py out/compare-all out/startfix
+
+Prints the "all cases at a glance" table (AC and DE averaged where not split) and the ADRC
+start-fix table (arc, mean of AC and DE: defaults -> with the fix).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+CONTROLLERS = ("pid", "fuzzy-pid", "adrc", "tf-adrc")
+
+
+def _select(records, **kw):
+    return [r for r in records if all(r[k] == v for k, v in kw.items())]
+
+
+def _mean(records, key, absolute=False):
+    values = [abs(r[key]) if absolute else r[key] for r in records if r[key] is not None]
+    return float(np.mean(values)) if values else float("nan")
+
+
+def glance(records) -> str:
+    head = ("| controller | square: response ext / ret, AC (s) | square: max ss error (mm) | "
+            "sine-load: max ss error (mm) | const-load-sine: RMS error (mm) | random-load: RMS / "
+            "max error (mm) | arc: RMS error AC / DE (mm) | arc: velocity RMS error (mm/s) | "
+            "arc: start jump (V) | arc: RMS jerk (m/s³) |\n" + "|---" * 10 + "|")
+    rows = [head]
+    for c in CONTROLLERS:
+        sq = _select(records, case="square", controller=c, cylinder="AC")
+        ext = _select(sq, direction="extension")[0]["response_time_s"]
+        ret = _select(sq, direction="retraction")[0]["response_time_s"]
+        rl = _select(records, case="random-load", controller=c)
+        arc = {r["cylinder"]: r for r in _select(records, case="arc", controller=c)}
+        arcs = list(arc.values())
+        rows.append(
+            f"| `{c}` | {ext:.2f} / {ret:.2f} "
+            f"| {_mean(_select(records, case='square', controller=c), 'max_ss_error_mm', True):.2f} "
+            f"| {_mean(_select(records, case='sine-load', controller=c), 'max_ss_error_mm', True):.2f} "
+            f"| {_mean(_select(records, case='const-load-sine', controller=c), 'rms_error_mm'):.2f} "
+            f"| {_mean(rl, 'rms_error_mm'):.2f} / {_mean(rl, 'max_ss_error_mm', True):.2f} "
+            f"| {arc['AC']['rms_error_mm']:.2f} / {arc['DE']['rms_error_mm']:.2f} "
+            f"| {_mean(arcs, 'vel_rms_error_mm_s'):.2f} | {_mean(arcs, 'start_du_peak_V'):.2f} "
+            f"| {_mean(arcs, 'rms_jerk_m_s3'):.1f} |")
+    return "\n".join(rows)
+
+
+def start_fix(records, fixed) -> str:
+    rows = ["| | start jump (V) | RMS jerk (m/s³) | velocity RMS error (mm/s) | RMS error (mm) |",
+            "|---|---|---|---|---|"]
+    for c in ("adrc", "tf-adrc"):
+        a = _select(records, case="arc", controller=c)
+        b = _select(fixed, case="arc", controller=c)
+        cells = [f"{_mean(a, k):.{d}f} → {_mean(b, k):.{d}f}" for k, d in
+                 (("start_du_peak_V", 2), ("rms_jerk_m_s3", 1), ("vel_rms_error_mm_s", 2),
+                  ("rms_error_mm", 2))]
+        rows.append(f"| `{c}` | " + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
+def main() -> None:
+    compare_dir = Path(sys.argv[1] if len(sys.argv) > 1 else "out/compare-all")
+    fix_dir = Path(sys.argv[2] if len(sys.argv) > 2 else "out/startfix")
+    records = json.loads((compare_dir / "metrics.json").read_text())
+    print(glance(records))
+    if (fix_dir / "metrics.json").exists():
+        print()
+        print(start_fix(records, json.loads((fix_dir / "metrics.json").read_text())))
+
+
+if __name__ == "__main__":
+    main()
