@@ -77,3 +77,11 @@ def test_unwritable_output_folder(tmp_path):
 def test_debug_shows_the_traceback(tmp_path):
     r = run("plan", "--target", "9", "9", "--debug", "--out", str(tmp_path))
     assert r.returncode != 0 and "Traceback" in r.stderr
+
+
+def test_a_plan_too_large_to_write_is_refused_before_any_work(tmp_path, capsys):
+    from rnmujoco.cli import main
+    assert main(["plan", "--rate", "5686447734", "--out", str(tmp_path / "p")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--rate 5.68645e+09 Hz over 10 s gives 5.69e+10 samples; allowed: at most" in err
+    assert not (tmp_path / "p").exists()

@@ -17,6 +17,8 @@ from .errors import DivergenceError, UserError
 
 __all__ = ["main"]
 
+MAX_PLAN_SAMPLES = 10_000_000     # plan.csv rows (about 1 GB of CSV): a larger one is a typo
+
 
 def _one_line(text: str) -> str:
     """An error message on one line: control characters from user input are escaped."""
@@ -208,6 +210,10 @@ def _cmd_plan(args) -> int:
     from .trajectory import plan_arc
 
     params = load_params(args.params)
+    samples_n = args.rate * args.duration * (2 if args.round_trip else 1)
+    if samples_n > MAX_PLAN_SAMPLES:
+        raise UserError(f"--rate {args.rate:g} Hz over {args.duration:g} s gives "
+                        f"{samples_n:.3g} samples; allowed: at most {MAX_PLAN_SAMPLES:,}")
     out = prepare_output_dir(args.out)
     plan = plan_arc(tuple(args.start), tuple(args.target), args.knots, args.duration,
                     round_trip=args.round_trip)
