@@ -131,6 +131,7 @@ def test_grid_syntax(text, values):
     (["--case", "square", "--load-kg", "500"], "does not apply to the bench case"),
     (["--scheduler", "localhost:8786"], "is not a Dask address"),
     (["--case", "bogus"], "unknown case 'bogus'"),
+    (["--load-kg", "0:1000:100000", "--seeds", "100"], "the grids give 40,000,000 runs"),
 ])
 def test_bad_sweep_arguments_are_one_line_errors(argv, msg, tmp_path, capsys):
     assert main(["sweep", *argv, "--out", str(tmp_path)]) == 2

@@ -18,6 +18,7 @@ from .errors import DivergenceError, UserError
 __all__ = ["main"]
 
 MAX_PLAN_SAMPLES = 10_000_000     # plan.csv rows (about 1 GB of CSV): a larger one is a typo
+MAX_SWEEP_RUNS = 1_000_000        # a day on 100 machines; beyond that the grid is a typo
 
 
 def _one_line(text: str) -> str:
@@ -338,6 +339,10 @@ def _cmd_sweep(args) -> int:
              else [params.arm.clamp_head_load_kg])
     temps = args.temperature_c or [params.oil.temperature_c]
     friction = bool(params.friction.enabled) if args.friction is None else args.friction == "on"
+    n_runs = len(controllers) * len(loads) * len(temps) * args.seeds
+    if n_runs > MAX_SWEEP_RUNS:
+        raise UserError(f"the grids give {n_runs:,} runs; allowed: at most {MAX_SWEEP_RUNS:,} "
+                        "per sweep (split it into several --out folders)")
     specs = sweep_specs(args.case, controllers, loads, temps, args.seeds, friction)
     if args.case == "arc" and args.seeds > 1:
         print(f"note: the arc is deterministic; its {args.seeds} seeds repeat each run")
