@@ -223,8 +223,11 @@ def _clean(v):
 
 
 def _task(specs, params, batched, nthread):
-    """One coarse task on a worker (module-level, so that Dask can send it by reference)."""
-    return run_specs(specs, params, batched, nthread)
+    """One coarse task on a worker (module-level, so that Dask can send it by reference), with
+    the worker's BLAS/OpenMP pools held to one thread whatever its environment said."""
+    from threadpoolctl import threadpool_limits
+    with threadpool_limits(limits=1):
+        return run_specs(specs, params, batched, nthread)
 
 
 # ------------------------------------------------------------------ the driver
