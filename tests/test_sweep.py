@@ -118,6 +118,17 @@ def test_a_failed_dask_task_keeps_its_runs_and_a_resume_retries_them(params, tmp
     assert again["made"] == 1 and again["failed"] == 0
 
 
+def test_a_bench_sweep_over_seeds_has_no_load_and_differs_by_seed(params, tmp_path):
+    specs = S.sweep_specs("random-load", ["adrc"], [None], [40.0], 2, False)
+    summary = S.run_sweep(params, specs, tmp_path)
+    rows = _table(tmp_path / "sweep.csv")
+    assert [r["run_id"] for r in rows] == ["random-load_adrc_40C_s0_nofric",
+                                           "random-load_adrc_40C_s1_nofric"]
+    assert all(r["load_kg"] == "" for r in rows) and summary["failed"] == 0
+    assert rows[0]["rms_error_mm_AC"] != rows[1]["rms_error_mm_AC"]   # other load histories
+    assert (tmp_path / "sweep_rms_error_mm_vs_temperature.png").stat().st_size > 10000
+
+
 @pytest.mark.parametrize("text,values", [("0:1000:3", [0.0, 500.0, 1000.0]),
                                          ("250", [250.0]), ("0, 750", [0.0, 750.0])])
 def test_grid_syntax(text, values):

@@ -335,8 +335,11 @@ def _cmd_sweep(args) -> int:
                         "tcp://HOST:PORT (or tls://, ucx://)")
     controllers = resolve_controllers(args.controllers)
     params = load_params(args.params)
-    loads = (parse_grid(args.load_kg, "load") if args.load_kg is not None
-             else [params.arm.clamp_head_load_kg])
+    if args.case != "arc":
+        loads = [None]                      # the bench has no clamp head
+    else:
+        loads = (parse_grid(args.load_kg, "load") if args.load_kg is not None
+                 else [params.arm.clamp_head_load_kg])
     temps = args.temperature_c or [params.oil.temperature_c]
     friction = bool(params.friction.enabled) if args.friction is None else args.friction == "on"
     n_runs = len(controllers) * len(loads) * len(temps) * args.seeds

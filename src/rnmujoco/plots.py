@@ -275,30 +275,35 @@ def _sweep_frame(results):
 
 def sweep_metric_vs_load(results, metric: str):
     """``metric`` against clamp-head load, one panel per cylinder (and direction), one line per
-    controller (and oil temperature: line style), the band spanning the seeds' min to max."""
+    controller (and oil temperature: line style), the band spanning the seeds' min to max. A
+    bench sweep (no load) is drawn against oil temperature instead."""
     rows = _sweep_frame(results)
+    by_load = any(k[2] is not None for k in rows)
+    x_of = (lambda k: k[2]) if by_load else (lambda k: k[1])        # noqa: E731
+    line_of = (lambda k: k[1]) if by_load else (lambda k: None)     # noqa: E731
     suffixes = sorted({k[4] for k in rows})
     ctrls = list(dict.fromkeys(k[0] for k in rows))
-    temps = sorted({k[1] for k in rows})
+    lines = sorted({line_of(k) for k in rows}, key=lambda v: (v is None, v))
     styles = ["-", "--", ":", "-."]
     fig, axes = plt.subplots(1, len(suffixes), figsize=(5.5 * len(suffixes), 4), squeeze=False)
     for ax, suf in zip(axes[0], suffixes):
         for c in ctrls:
-            for ti, t in enumerate(temps):
-                loads = sorted({k[2] for k in rows if k[0] == c and k[1] == t and k[4] == suf})
-                vals = [[rows[k][metric] for k in rows if k[0] == c and k[1] == t and k[2] == kg
-                         and k[4] == suf] for kg in loads]
-                if not loads:
+            for li, line in enumerate(lines):
+                keys = [k for k in rows if k[0] == c and line_of(k) == line and k[4] == suf]
+                xs = sorted({x_of(k) for k in keys})
+                if not xs:
                     continue
-                mean = [np.nanmean(v) if np.isfinite(v).any() else np.nan for v in vals]
-                lo = [np.nanmin(v) if np.isfinite(v).any() else np.nan for v in vals]
-                hi = [np.nanmax(v) if np.isfinite(v).any() else np.nan for v in vals]
-                label = c if len(temps) == 1 else f"{c}, {t:g} °C"
-                ax.plot(loads, mean, styles[ti % len(styles)], color=CTRL_COLORS.get(c),
-                        marker="o", ms=3, label=label)
-                ax.fill_between(loads, lo, hi, color=CTRL_COLORS.get(c), alpha=0.2, lw=0)
+                vals = [np.array([rows[k][metric] for k in keys if x_of(k) == x], dtype=float)
+                        for x in xs]
+                stat = lambda f: [f(v) if np.isfinite(v).any() else np.nan  # noqa: E731
+                                  for v in vals]
+                label = c if line is None or len(lines) == 1 else f"{c}, {line:g} °C"
+                ax.plot(xs, stat(np.nanmean), styles[li % len(styles)],
+                        color=CTRL_COLORS.get(c), marker="o", ms=3, label=label)
+                ax.fill_between(xs, stat(np.nanmin), stat(np.nanmax), color=CTRL_COLORS.get(c),
+                                alpha=0.2, lw=0)
         ax.set_title(f"{metric} — {suf}")
-        ax.set_xlabel("clamp-head load (kg)")
+        ax.set_xlabel("clamp-head load (kg)" if by_load else "oil temperature (°C)")
         ax.set_ylabel(metric)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
@@ -310,7 +315,7 @@ def sweep_heatmap(results, metric: str):
     """Mean over seeds of ``metric`` on the load x temperature grid, one panel per controller
     and cylinder (and direction); None unless both grids have more than one value."""
     rows = _sweep_frame(results)
-    loads = sorted({k[2] for k in rows})
+    loads = sorted({k[2] for k in rows if k[2] is not None})
     temps = sorted({k[1] for k in rows})
     if len(loads) < 2 or len(temps) < 2:
         return None
@@ -349,8 +354,9 @@ def sweep_figures(results, out, params=None) -> list:
     for metric in SWEEP_METRICS:
         if metric not in present:
             continue
+        x = "load" if any(res["load_kg"] is not None for res in results) else "temperature"
         paths.append(save_figure(sweep_metric_vs_load(results, metric),
-                                 out / f"sweep_{metric}_vs_load.png", params=params))
+                                 out / f"sweep_{metric}_vs_{x}.png", params=params))
         hm = sweep_heatmap(results, metric)
         if hm is not None:
             paths.append(save_figure(hm, out / f"sweep_{metric}_heatmap.png", params=params))

@@ -12,7 +12,8 @@ records, written as it finishes), ``sweep.csv`` (one row per run: the spec, stat
 each of compare's metric keys per cylinder and direction as ``<metric>_<cylinder>[_<direction>]``),
 ``sweep-long.csv`` (one row per run, cylinder and direction with compare's metric keys
 unchanged), ``sweep.parquet`` when pyarrow is installed, PNG plots (each metric against load
-per controller with the spread over seeds; load x temperature heat maps) and ``manifest.json``.
+per controller with the spread over seeds, or against oil temperature for a bench case, which
+has no load; load x temperature heat maps) and ``manifest.json``.
 
 Resumable: a run whose JSON exists with the same parameters is not run again, so a sweep
 interrupted and started again with the same arguments runs only what is missing. A run that
@@ -51,18 +52,20 @@ METRICS = tuple(k for k in RECORD_KEYS if k not in ("case", "controller", "cylin
 
 @dataclass(frozen=True)
 class RunSpec:
-    """One run of the sweep. ``load_kg`` is the clamp-head load (arm cases)."""
+    """One run of the sweep. ``load_kg`` is the clamp-head load (arm cases; None on the
+    bench, which has no clamp head)."""
 
     case: str
     controller: str
-    load_kg: float
+    load_kg: float | None
     temperature_c: float
     seed: int
     friction: bool
 
     @property
     def run_id(self) -> str:
-        return (f"{self.case}_{self.controller}_{self.load_kg:g}kg_{self.temperature_c:g}C_"
+        load = "" if self.load_kg is None else f"{self.load_kg:g}kg_"
+        return (f"{self.case}_{self.controller}_{load}{self.temperature_c:g}C_"
                 f"s{self.seed}_{'fric' if self.friction else 'nofric'}")
 
 
@@ -97,10 +100,10 @@ def parse_grid(text: str, kind: str = "load", lo: float = 0.0) -> list[float]:
     return values
 
 
-def sweep_specs(case: str, controllers: Sequence[str], loads_kg: Sequence[float],
+def sweep_specs(case: str, controllers: Sequence[str], loads_kg: Sequence[float | None],
                 temperatures_c: Sequence[float], seeds: int, friction: bool) -> list[RunSpec]:
-    """The product of the grids, in a fixed order."""
-    return [RunSpec(case, c, float(kg), float(t), s, friction)
+    """The product of the grids, in a fixed order (loads [None] for a bench case)."""
+    return [RunSpec(case, c, None if kg is None else float(kg), float(t), s, friction)
             for t in temperatures_c for kg in loads_kg for c in controllers for s in range(seeds)]
 
 
