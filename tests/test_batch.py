@@ -34,6 +34,15 @@ def test_batched_bench_runs_agree_with_serial(params):
         _assert_same(run_scenario(sc, "adrc", params, record_terms=False), rec)
 
 
+def test_batched_arc_with_random_head_force_agrees_with_serial(params):
+    scenarios = [make_scenario("arc-random-load", None, 1e-3, seed, 500.0) for seed in (0, 1)]
+    assert not np.array_equal(scenarios[0].head_force_N, scenarios[1].head_force_N)
+    out = run_batch(scenarios, ["tf-adrc", "tf-adrc"], [params, params])
+    for sc, rec in zip(scenarios, out):
+        _assert_same(run_scenario(sc, "tf-adrc", params, record_terms=False), rec)
+    assert not np.array_equal(out[0].data["DE"]["pos_m"], out[1].data["DE"]["pos_m"])
+
+
 def test_a_diverging_simulation_stops_alone(params):
     scenarios = [make_scenario("arc", None, 1e-3, 0, kg) for kg in (0.0, 500.0)]
     loops = [make_loop(sc, "pid", params) for sc in scenarios]

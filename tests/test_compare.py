@@ -172,3 +172,25 @@ def test_versus_puts_the_fair_tuning_table_in_the_report(tmp_path):
     mean = lambda rs, c: np.mean([abs(x["max_ss_error_mm"]) for x in rs  # noqa: E731
                                   if x["controller"] == c and x["case"] == "square"])
     assert f"{mean(ours, 'pid'):.2f} / {mean(paper, 'pid'):.2f}" in report
+
+
+def test_clamp_head_force_acts_like_the_weight_it_stands_for(params):
+    """arc-random-load's external force on the clamp head: holding still against a constant
+    F = 2 kN down, the rods push what MuJoCo's statics needs for a load F/g heavier."""
+    import dataclasses
+
+    from rnmujoco.plant import ArmPlant
+    from rnmujoco.runner import make_loop
+    from rnmujoco.simulation import run_loop
+    sc = make_scenario("arc-random-load", None, 1e-3, 0, 500.0)
+    n = 4000
+    hold = {c: np.full(n, sc.reference_m[c][0]) for c in sc.cylinders}
+    sc = dataclasses.replace(sc, t_s=np.arange(n) * 1e-3, reference_m=hold,
+                             reference_vel_m_s={c: np.zeros(n) for c in sc.cylinders},
+                             head_force_N=np.full(n, 2000.0))
+    rec = run_loop(make_loop(sc, "pid", params))
+    heavier = ArmPlant(params, 500.0 + 2000.0 / 9.81)
+    heavier.set_pose_from_rods(sc.initial_m["AC"], sc.initial_m["DE"])
+    need = heavier.static_cylinder_forces()
+    for i, c in enumerate(("AC", "DE")):
+        assert rec.data[c]["force_N"][-2000:].mean() == pytest.approx(need[i], rel=0.01), c

@@ -45,8 +45,9 @@ class BatchedLoop:
             raise ValueError("a batch needs at least one loop")
         first = loops[0]
         for lp in loops:
-            if (lp.n, lp.n_sub, lp.tc, lp.cyls, type(lp.plant)) != (
-                    first.n, first.n_sub, first.tc, first.cyls, type(first.plant)):
+            if (lp.n, lp.n_sub, lp.tc, lp.cyls, type(lp.plant), lp.has_head) != (
+                    first.n, first.n_sub, first.tc, first.cyls, type(first.plant),
+                    first.has_head):
                 raise ValueError("batched loops must share plant kind, cylinders, length and rates")
         self.loops = list(loops)
         self.nsim = len(loops)
@@ -57,7 +58,7 @@ class BatchedLoop:
                                         persistent=True)
         self.batch.set_models([lp.plant.m for lp in loops])
         # initial states: each loop's MjData as its plant set it up
-        for name in ("qpos", "qvel", "act", "ctrl", "qacc_warmstart", "time"):
+        for name in ("qpos", "qvel", "act", "ctrl", "qacc_warmstart", "time", "xfrc_applied"):
             rows = self.batch.bind(name)
             for b, lp in enumerate(loops):
                 rows[b] = getattr(lp.plant.d, name)
@@ -82,6 +83,10 @@ class BatchedLoop:
         self.kinds = stack(lambda lp: lp.kinds)
         self.cp = stack(lambda lp: lp.cp)
         self.cs = stack(lambda lp: lp.cs)
+        self.has_head = first.has_head
+        self.head_force = ticks(lambda lp: lp.head_force)
+        self.head_i = first.head_i
+        self.xfrc = self.batch.bind("xfrc_applied").reshape(self.nsim, -1)
         self.ref = ticks(lambda lp: lp.ref)
         self.ref_vel = ticks(lambda lp: lp.ref_vel)
         self.has_load = first.has_load
@@ -116,7 +121,8 @@ class BatchedLoop:
                 self.ref_vel, self.load, self.has_load, self.pos, self.vel, self.pidx,
                 self.poff, self.hs, self.u, self.fl, self.arm, self.qfrc_bias, self.act_moment,
                 self.rownnz, self.rowadr, self.colind, self.act, self.rec, self.term_rec,
-                self.record_terms, self.tc, alive)
+                self.record_terms, self.tc, alive, self.head_force, self.has_head, self.xfrc,
+                self.head_i)
             ids = None if alive.all() else np.flatnonzero(alive)
             for _ in range(self.n_sub):
                 K.batch_apply_forces(self.hp, self.hs, self.nsub, self.u, self.pos, self.vel,

@@ -131,7 +131,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("compare", help="run the paper's cases with the four controllers")
     p.add_argument("--case", default="all",
                    help="case name, comma list, or all (square, sine-load, const-load-sine, "
-                        "random-load, arc; default %(default)s)")
+                        "random-load, arc; also arc-random-load, not in all; default "
+                        "%(default)s)")
     p.add_argument("--controllers", default="all",
                    help="comma list of pid, fuzzy-pid, adrc, tf-adrc, or all (default %(default)s)")
     p.add_argument("--load-kg", type=_finite("load", 0.0), default=None,
@@ -155,15 +156,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="comma list of pid, fuzzy-pid, adrc, tf-adrc, or all (default %(default)s)")
     p.add_argument("--load-kg", default=None, metavar="START:STOP:N",
                    help="clamp-head loads in kg: START:STOP:N, a comma list or one value "
-                        "(arc only; default: parameters, 500)")
+                        "(arm cases only; default: parameters, 500)")
     p.add_argument("--temperature-c", type=_temperatures, default=None, metavar="T[,T...]",
                    help="oil temperature(s) in degC (default: parameters, 40)")
     p.add_argument("--seeds", type=_int_range("seeds", 1, 100000), default=1,
-                   help="seeds 0..N-1 of each grid point (the random-load history; the arc "
+                   help="seeds 0..N-1 of each grid point (the random-load histories; the arc "
                         "is deterministic) (default %(default)s)")
     p.add_argument("--case", default="arc",
-                   help="square, sine-load, const-load-sine, random-load or arc "
-                        "(default %(default)s)")
+                   help="square, sine-load, const-load-sine, random-load, arc or "
+                        "arc-random-load (default %(default)s)")
     p.add_argument("--friction", choices=["on", "off"], default=None,
                    help="cylinder seal friction (default: parameters, off)")
     p.add_argument("--out", default="out/sweep", help="output folder (default %(default)s)")
@@ -287,7 +288,8 @@ def _cmd_compare(args) -> int:
     load = params.arm.clamp_head_load_kg if args.load_kg is None else args.load_kg
     from .outputs import prepare_output_dir
     out = prepare_output_dir(args.out)
-    n_runs = sum(1 if c == "arc" else 2 for c in cases) * len(controllers) * len(temps)
+    from .scenarios import is_arm_case
+    n_runs = sum(1 if is_arm_case(c) else 2 for c in cases) * len(controllers) * len(temps)
     bar = _progress_bar(n_runs, "compare")
 
     def progress(label):
@@ -320,22 +322,24 @@ def _cmd_compare(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from .compare import ALL_CASES, resolve_controllers
+    from .compare import resolve_controllers
     from .params import load_params
+    from .scenarios import SCENARIOS, is_arm_case
     from .sweep import parse_grid, run_sweep, sweep_specs
 
-    if args.case not in ALL_CASES:
-        raise UserError(f"unknown case {args.case!r}; allowed: {', '.join(ALL_CASES)}")
-    if args.case != "arc" and args.load_kg is not None:
+    if args.case not in SCENARIOS:
+        raise UserError(f"unknown case {args.case!r}; allowed: {', '.join(SCENARIOS)}")
+    arm = is_arm_case(args.case)
+    if not arm and args.load_kg is not None:
         raise UserError(f"--load-kg {args.load_kg} does not apply to the bench case "
-                        f"{args.case!r}; allowed: --load-kg with --case arc")
+                        f"{args.case!r}; allowed: --load-kg with --case arc or arc-random-load")
     if args.scheduler is not None and not args.scheduler.startswith(("tcp://", "tls://",
                                                                       "inproc://", "ucx://")):
         raise UserError(f"--scheduler {args.scheduler!r} is not a Dask address; allowed: "
                         "tcp://HOST:PORT (or tls://, ucx://)")
     controllers = resolve_controllers(args.controllers)
     params = load_params(args.params)
-    if args.case != "arc":
+    if not arm:
         loads = [None]                      # the bench has no clamp head
     else:
         loads = (parse_grid(args.load_kg, "load") if args.load_kg is not None
@@ -348,7 +352,8 @@ def _cmd_sweep(args) -> int:
                         "per sweep (split it into several --out folders)")
     specs = sweep_specs(args.case, controllers, loads, temps, args.seeds, friction)
     if args.case == "arc" and args.seeds > 1:
-        print(f"note: the arc is deterministic; its {args.seeds} seeds repeat each run")
+        print(f"note: the arc is deterministic; its {args.seeds} seeds repeat each run "
+              "(arc-random-load draws a clamp-head force history per seed)")
     from tqdm import tqdm
     bar = tqdm(total=len(specs), desc="sweep", unit="run", disable=None, dynamic_ncols=True)
 

@@ -25,7 +25,7 @@ from .model import CYLINDERS
 from .outputs import prepare_output_dir, write_csv, write_json, write_manifest, write_text
 from .params import Params
 from .runner import run_scenario
-from .scenarios import BENCH_CASES, SCENARIOS, Scenario, make_scenario
+from .scenarios import BENCH_CASES, SCENARIOS, Scenario, is_arm_case, make_scenario
 from .simulation import Recording
 
 __all__ = ["ALL_CASES", "resolve_cases", "resolve_controllers", "run_comparison",
@@ -76,7 +76,7 @@ class Run:
 def _runs_for(case: str, controller: str, params: Params, seed: int, load_kg: float) -> Run:
     dt = params.simulation.control_period_s
     run = Run(case, controller)
-    keys = ["arm"] if case == "arc" else list(CYLINDERS)
+    keys = ["arm"] if is_arm_case(case) else list(CYLINDERS)
     for key in keys:
         run.scenarios[key] = make_scenario(case, None if key == "arm" else key, dt, seed, load_kg)
     return run

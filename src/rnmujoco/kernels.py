@@ -415,8 +415,11 @@ def check_state(hp, hs, qpos, qvel, warn, bad_warn, status):
 @njit(cache=True)
 def control_tick(k, kinds, cp, cs, g3, g3n, g2, g2n, ref, ref_vel, loads, has_load,
                  pos, vel, pidx, poff, hs, u, fl, arm, qfrc_bias, act_moment, rownnz, rowadr,
-                 colind, act, rec, terms, record_terms, tc):
-    """Tick k: measure each rod, run its controller, record; u and fl hold for the tick."""
+                 colind, act, rec, terms, record_terms, tc, head_force, has_head, xfrc, head_i):
+    """Tick k: measure each rod, run its controller, record; u and fl hold for the tick, and so
+    does the external clamp-head force (world z component ``xfrc[head_i]``, positive down)."""
+    if has_head:
+        xfrc[head_i] = -head_force[k]
     if arm:
         arm_gravity_loads(qfrc_bias, act_moment, rownnz, rowadr, colind, act, fl)
     for c in range(kinds.shape[0]):
@@ -444,7 +447,8 @@ def run_ticks(k0, k1, n_sub, dt, tc, fn1, fn2, m_addr, d_addr,
               kinds, cp, cs, g3, g3n, g2, g2n, ref, ref_vel, loads, has_load,
               pos, vel, pidx, poff, act, load_act, ctrl, hp, hs, nsub, u, fl,
               arm, qfrc_bias, act_moment, rownnz, rowadr, colind,
-              qpos, qvel, warn, bad_warn, rec, terms, record_terms, status):
+              qpos, qvel, warn, bad_warn, rec, terms, record_terms, status,
+              head_force, has_head, xfrc, head_i):
     """Ticks k0 <= k < k1 of one MjData: mj_step1 (positions, velocities, tendon lengths at
     the tick), control and record, then n_sub physics steps of [hydraulics, mj_step2,
     mj_step1 of the next]. Stops after a tick whose state fails :func:`check_state`; returns
@@ -453,7 +457,8 @@ def run_ticks(k0, k1, n_sub, dt, tc, fn1, fn2, m_addr, d_addr,
         _call_mj(fn1, m_addr, d_addr)
         control_tick(k, kinds, cp, cs, g3, g3n, g2, g2n, ref, ref_vel, loads, has_load,
                      pos, vel, pidx, poff, hs, u, fl, arm, qfrc_bias, act_moment, rownnz,
-                     rowadr, colind, act, rec, terms, record_terms, tc)
+                     rowadr, colind, act, rec, terms, record_terms, tc, head_force, has_head,
+                     xfrc, head_i)
         for s in range(n_sub):
             if s > 0:
                 _call_mj(fn1, m_addr, d_addr)
@@ -468,7 +473,8 @@ def run_ticks(k0, k1, n_sub, dt, tc, fn1, fn2, m_addr, d_addr,
 @njit(cache=True)
 def batch_control_tick(k, kinds, cp, cs, g3, g3n, g2, g2n, ref, ref_vel, loads, has_load,
                        pos, vel, pidx, poff, hs, u, fl, arm, qfrc_bias, act_moment, rownnz,
-                       rowadr, colind, act, rec, terms, record_terms, tc, alive):
+                       rowadr, colind, act, rec, terms, record_terms, tc, alive, head_force,
+                       has_head, xfrc, head_i):
     """:func:`control_tick` for every live simulation b of a batch: state arrays have b first,
     the per-tick arrays (references, loads, records) have the tick first and b second, so that
     one tick of the whole batch reads and writes contiguous memory."""
@@ -477,7 +483,8 @@ def batch_control_tick(k, kinds, cp, cs, g3, g3n, g2, g2n, ref, ref_vel, loads, 
             control_tick(k, kinds[b], cp[b], cs[b], g3, g3n, g2, g2n, ref[:, b], ref_vel[:, b],
                          loads[:, b], has_load, pos[b], vel[b], pidx, poff, hs[b], u[b], fl[b],
                          arm, qfrc_bias[b], act_moment[b], rownnz, rowadr, colind, act,
-                         rec[:, b], terms[:, b], record_terms, tc)
+                         rec[:, b], terms[:, b], record_terms, tc, head_force[:, b], has_head,
+                         xfrc[b], head_i)
 
 
 @njit(cache=True)

@@ -211,6 +211,7 @@ class ArmPlant(Plant):
         self.load_N = {n: 0.0 for n in CYLINDERS}
         self._setup_arrays(CYLINDERS, self.d.ten_length, self.d.ten_velocity, self._ten,
                            self._lmin, self._act, [-1, -1])
+        self.head_body = self.m.body("clamp_head").id   # where an external head force acts
         self.reset()
 
     def stroke_m(self, name: str) -> float:

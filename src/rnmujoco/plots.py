@@ -9,6 +9,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .model import CYLINDERS  # noqa: E402
+from .scenarios import is_arm_case  # noqa: E402
 
 __all__ = ["plan_profiles_figure", "workspace_figure", "plt"]
 
@@ -240,7 +241,7 @@ def comparison_figures(runs, records, out, params=None, seed=None) -> list:
     paths = []
     by_case = _by_case(runs)
     for case, case_runs in by_case.items():
-        if case != "arc":
+        if not is_arm_case(case):
             paths.append(save_figure(fig17_case(case, case_runs), out / f"fig17_{case}.png"))
     for case in ("square", "sine-load"):
         if case in by_case:

@@ -30,7 +30,8 @@ def make_loop(scenario: Scenario, controller: str, params: Params,
     plant = build_plant(scenario, params)
     controllers = {c: make_controller(controller, params) for c in scenario.cylinders}
     return ClosedLoop(plant, controllers, scenario.reference_m, scenario.reference_vel_m_s,
-                      params.simulation.control_period_s, scenario.load_N, record_terms)
+                      params.simulation.control_period_s, scenario.load_N, record_terms,
+                      scenario.head_force_N)
 
 
 def run_scenario(scenario: Scenario, controller: str, params: Params, progress=None,

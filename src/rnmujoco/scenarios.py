@@ -12,6 +12,9 @@ stroke s; 20 s each; low = 10 % s, high = 75 % s (our amplitudes; the paper give
   every 0.2 s (held); drawn from numpy's PCG64 generator seeded by ``seed`` alone.
 * ``arc``: the full arm in MuJoCo following the planned round-trip arc (10 s out, 10 s back) with
   the clamp-head load (kg) at J; both cylinders controlled at once.
+* ``arc-random-load`` (ours, not the paper's): the arc with a random vertical force on the clamp
+  head at J (pipe handling, tong reaction), uniform in [-2.5, 2.5] kN (positive down, about
+  +-255 kg), a new value every 1 s (held), from PCG64 seeded by ``seed``. Not in ``all``.
 
 A scenario gives, per cylinder, the reference and its velocity and the load, sampled at the
 control rate, and the initial rod positions.
@@ -28,11 +31,18 @@ import numpy as np
 from .errors import UserError
 from .model import CYLINDERS, arm_geometry
 
-__all__ = ["Scenario", "SCENARIOS", "BENCH_CASES", "make_scenario"]
+__all__ = ["Scenario", "SCENARIOS", "BENCH_CASES", "ARM_CASES", "is_arm_case", "make_scenario"]
 
 LOW_FRACTION, HIGH_FRACTION = 0.10, 0.75
 BENCH_DURATION_S = 20.0
 RANDOM_HOLD_S = 0.2
+HEAD_FORCE_MAX_N, HEAD_FORCE_HOLD_S = 2.5e3, 1.0
+ARM_CASES = ("arc", "arc-random-load")
+
+
+def is_arm_case(name: str) -> bool:
+    """Cases that run the full arm (both cylinders at once, a clamp-head load)."""
+    return name in ARM_CASES
 
 
 @dataclass(frozen=True)
@@ -52,6 +62,8 @@ class Scenario:
     steps: list[tuple[float, float, str]] = field(default_factory=list)
     """(t_start, t_end, direction) of each step of the reference (for step metrics)."""
     plan: object | None = None
+    head_force_N: np.ndarray | None = None
+    """Arm cases: external vertical force on the clamp head at J per tick (positive down)."""
 
     @property
     def duration_s(self) -> float:
@@ -117,12 +129,13 @@ def const_load_sine(cylinder: str, control_period_s: float, seed: int = 0, **_) 
                   [])
 
 
-def random_load_history(t: np.ndarray, seed: int) -> np.ndarray:
-    """Uniform [-30, 30] kN, a new value every RANDOM_HOLD_S, from the seed alone."""
+def random_load_history(t: np.ndarray, seed: int, amplitude_N: float = 30e3,
+                        hold_s: float = RANDOM_HOLD_S) -> np.ndarray:
+    """Uniform [-amplitude, amplitude], a new value every ``hold_s``, from the seed alone."""
     rng = np.random.Generator(np.random.PCG64(seed))
-    n_hold = int(math.ceil(t[-1] / RANDOM_HOLD_S)) + 1
-    values = rng.uniform(-30e3, 30e3, size=n_hold)
-    return values[np.minimum((t / RANDOM_HOLD_S + 1e-9).astype(int), n_hold - 1)]
+    n_hold = int(math.ceil(t[-1] / hold_s)) + 1
+    values = rng.uniform(-amplitude_N, amplitude_N, size=n_hold)
+    return values[np.minimum((t / hold_s + 1e-9).astype(int), n_hold - 1)]
 
 
 @register("random-load")
@@ -148,10 +161,19 @@ def arc(cylinder: str | None, control_period_s: float, seed: int = 0,
                     load_kg=float(load_kg), plan=plan)
 
 
+@register("arc-random-load")
+def arc_random_load(cylinder: str | None, control_period_s: float, seed: int = 0,
+                    load_kg: float = 500.0, **_) -> Scenario:
+    import dataclasses
+    base = arc(cylinder, control_period_s, seed=seed, load_kg=load_kg)
+    force = random_load_history(base.t_s, seed, HEAD_FORCE_MAX_N, HEAD_FORCE_HOLD_S)
+    return dataclasses.replace(base, name="arc-random-load", head_force_N=force)
+
+
 def make_scenario(name: str, cylinder: str | None, control_period_s: float, seed: int = 0,
                   load_kg: float = 500.0) -> Scenario:
     if name not in SCENARIOS:
         raise UserError(f"unknown case {name!r}; allowed: {', '.join(SCENARIOS)}, all")
-    if name != "arc" and cylinder not in CYLINDERS:
+    if not is_arm_case(name) and cylinder not in CYLINDERS:
         raise UserError(f"unknown cylinder {cylinder!r}; allowed: {', '.join(CYLINDERS)}")
     return SCENARIOS[name](cylinder, control_period_s, seed=seed, load_kg=load_kg)

@@ -62,7 +62,7 @@ class ClosedLoop:
     def __init__(self, plant: Plant, controllers: Mapping[str, Controller],
                  reference_m: Mapping[str, np.ndarray], reference_vel_m_s: Mapping[str, np.ndarray],
                  control_period_s: float, load_N: Mapping[str, np.ndarray] | None = None,
-                 record_terms: bool = True):
+                 record_terms: bool = True, head_force_N: np.ndarray | None = None):
         self.plant = plant
         self.controllers = controllers
         self.tc = control_period_s
@@ -100,6 +100,15 @@ class ClosedLoop:
             ctl.reset(plant.position_m(c))
             ctl.bind(self.cp[i], self.cs[i])
         self.arm = hasattr(plant, "gravity_load_forces") and load_N is None
+        # external vertical force on the clamp head (arm cases), written to xfrc_applied
+        self.has_head = head_force_N is not None
+        if self.has_head and not hasattr(plant, "head_body"):
+            raise ValueError("a clamp-head force needs the arm plant")
+        self.head_force = (np.ascontiguousarray(head_force_N, dtype=float) if self.has_head
+                           else np.zeros(1))
+        if self.has_head and len(self.head_force) != self.n:
+            raise ValueError("head_force_N must have one value per control tick")
+        self.head_i = 6 * plant.head_body + 2 if self.has_head else 0
         self.u = plant._u
         self.fl = plant._fl
         self.status = np.zeros(4, dtype=np.int64)
@@ -139,7 +148,8 @@ class ClosedLoop:
             d.qfrc_bias, act_moment, d.moment_rownnz if self.arm else ints,
             d.moment_rowadr if self.arm else ints, d.moment_colind if self.arm else ints,
             d.qpos, d.qvel, p.warnings, _BAD_WARNINGS, self.rec, self.term_rec,
-            self.record_terms, self.status)
+            self.record_terms, self.status, self.head_force, self.has_head,
+            d.xfrc_applied.reshape(-1), self.head_i)
         for i, c in enumerate(self.cyls):
             p.load_N[c] = float(self.fl[i])
         self.k = k
@@ -166,11 +176,12 @@ def simulate(plant: Plant, controllers: Mapping[str, Controller],
              reference_m: Mapping[str, np.ndarray], reference_vel_m_s: Mapping[str, np.ndarray],
              control_period_s: float, load_N: Mapping[str, np.ndarray] | None = None,
              progress: Callable[[int], None] | None = None,
-             record_terms: bool = True) -> Recording:
+             record_terms: bool = True, head_force_N: np.ndarray | None = None) -> Recording:
     """Run the closed loop over the length of the reference arrays (sampled at the control
-    rate). ``load_N`` (bench only) gives the external load FL per tick."""
+    rate). ``load_N`` (bench only) gives the external load FL per tick, ``head_force_N`` (arm
+    only) an external vertical force on the clamp head per tick (positive down)."""
     return run_loop(ClosedLoop(plant, controllers, reference_m, reference_vel_m_s,
-                               control_period_s, load_N, record_terms), progress)
+                               control_period_s, load_N, record_terms, head_force_N), progress)
 
 
 def run_loop(loop: ClosedLoop, progress: Callable[[int], None] | None = None) -> Recording:

@@ -111,8 +111,9 @@ def sweep_specs(case: str, controllers: Sequence[str], loads_kg: Sequence[float 
 def _scenarios(spec: RunSpec, params: Params):
     from .scenarios import make_scenario
     dt = params.simulation.control_period_s
-    if spec.case == "arc":
-        return {"arm": make_scenario("arc", None, dt, spec.seed, spec.load_kg)}
+    from .scenarios import is_arm_case
+    if is_arm_case(spec.case):
+        return {"arm": make_scenario(spec.case, None, dt, spec.seed, spec.load_kg)}
     return {c: make_scenario(spec.case, c, dt, spec.seed) for c in CYLINDERS}
 
 
