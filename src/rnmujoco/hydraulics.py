@@ -123,6 +123,7 @@ class HydraulicCylinder:
             p.laminar_transition_Pa ** 2, self.k_flow, self.stroke_m)
         self.hp = hp
         self.hs = np.zeros(K.N_HS)
+        self._n_sub: dict[float, int] = {}     # sub-steps per dt (parameters are fixed)
         self.reset()
 
     def bind(self, hp_row: np.ndarray, hs_row: np.ndarray) -> None:
@@ -184,7 +185,10 @@ class HydraulicCylinder:
     def step(self, u_V: float, y_m: float, ydot_m_s: float, dt: float) -> float:
         """Advance the valve and both chamber pressures by ``dt`` with the rod at y, moving at
         ẏ; return the new rod force [N]."""
-        f = K.cylinder_step(self.hp, self.hs, u_V, y_m, ydot_m_s, dt, self.substeps(dt))
+        n = self._n_sub.get(dt)
+        if n is None:
+            n = self._n_sub[dt] = self.substeps(dt)
+        f = K.cylinder_step(self.hp, self.hs, u_V, y_m, ydot_m_s, dt, n)
         if not (math.isfinite(self.p1_Pa) and math.isfinite(self.p2_Pa)):
             raise DivergenceError(f"cylinder {self.name}: chamber pressure became non-finite",
                                   time_s=math.nan, cylinder=self.name, quantity="pressure")

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -56,10 +57,12 @@ OK, BAD_PRESSURE, BAD_STATE, BAD_WARNING = 0, 1, 2, 3
 
 
 # ---------------------------------------------------------------- MuJoCo from compiled code
+@lru_cache(maxsize=1)
 def mujoco_step_addresses() -> tuple[int, int]:
     """Addresses of mj_step1 and mj_step2 in the libmujoco the Python bindings use (the wheel
     ships it beside them; dlopen returns the already loaded library), passed to the loop kernels
-    as integers so that the kernels stay cacheable (no ctypes objects baked into them)."""
+    as integers so that the kernels stay cacheable (no ctypes objects baked into them). Looked
+    up once per process, not per loop."""
     import mujoco
     here = Path(mujoco.__file__).parent
     names = sorted(here.glob("libmujoco.so*")) + sorted(here.glob("libmujoco*.dylib")) + \

@@ -153,6 +153,17 @@ def run_specs(specs: Sequence[RunSpec], params: Params, batched: bool = True,
             r.update(temperature_c=s.temperature_c, friction=s.friction, complete=rec.complete)
             res["records"].append(r)
 
+    def run_one(s, sc, p):
+        """One run on its own: its Recording (partial if it diverged), or None after marking
+        the run failed."""
+        try:
+            return run_scenario(sc, s.controller, p, record_terms=False)
+        except DivergenceError as exc:
+            return exc.recording
+        except Exception as exc:
+            results[s].update(status="failed", error=f"{type(exc).__name__}: {exc}")
+            return None
+
     groups: dict[tuple, list] = {}
     for job in jobs:
         groups.setdefault((job[2].name, job[1]), []).append(job)
@@ -177,25 +188,16 @@ def run_specs(specs: Sequence[RunSpec], params: Params, batched: bool = True,
                 if isinstance(out, DivergenceError):
                     out = out.recording
                 elif isinstance(out, Exception):
-                    try:
-                        out = run_scenario(sc, s.controller, p, record_terms=False)
-                    except DivergenceError as exc:
-                        out = exc.recording
-                    except Exception as exc:
-                        results[s].update(status="failed", error=f"{type(exc).__name__}: {exc}")
+                    out = run_one(s, sc, p)
+                    if out is None:
                         continue
                 out.info.update(controller=s.controller)
                 record(s, sc, out)
         else:
             for i, (s, _, sc, p) in enumerate(group):
-                try:
-                    rec = run_scenario(sc, s.controller, p, record_terms=False)
-                except DivergenceError as exc:
-                    rec = exc.recording
-                except Exception as exc:
-                    results[s].update(status="failed", error=f"{type(exc).__name__}: {exc}")
-                    continue
-                record(s, sc, rec)
+                rec = run_one(s, sc, p)
+                if rec is not None:
+                    record(s, sc, rec)
                 tick(i + 1, len(group), len(group))
         done_jobs += len(group)
         tick(0, 1, 0)
