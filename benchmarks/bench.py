@@ -20,6 +20,7 @@ import sys
 import tempfile
 import time
 import timeit
+from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -123,7 +124,9 @@ def main() -> None:
     sc = make_scenario("arc", None, params.simulation.control_period_s, 0,
                        params.arm.clamp_head_load_kg)
     n_phys = len(sc.t_s) * round(params.simulation.control_period_s / dt)
-    for name in CONTROLLERS:
+    python_pid = f"{Path(__file__).resolve().parents[1] / 'examples' / 'sliding_mode.py'}:PythonPID"
+    per_step_of = {}
+    for name in (*CONTROLLERS, python_pid):
         run_scenario(sc, name, params, record_terms=False)      # compile / warm caches
         loop_s, whole_s = [], []
         for _ in range(3):
@@ -136,9 +139,14 @@ def main() -> None:
             whole_s.append(time.perf_counter() - t0)
         per_step = min(loop_s) / n_phys
         wall = min(whole_s)
-        print(f"closed-loop arc, {name:9s}: {per_step * 1e6:6.2f} us per physics step "
+        label = "python-pid" if name == python_pid else name
+        per_step_of[label] = per_step
+        print(f"closed-loop arc, {label:9s}: {per_step * 1e6:6.2f} us per physics step "
               f"({per_step / bare:4.2f} x bare), whole 20 s arc run in {wall:.3f} s = "
               f"{sc.duration_s / wall:6.1f} x real time")
+    print(f"plug-in protocol: a pure-Python PID (examples/sliding_mode.py:PythonPID, called "
+          f"once per 1 kHz tick) costs {per_step_of['python-pid'] / per_step_of['pid']:.2f} x "
+          f"the compiled built-in PID per physics step (goal <= 3 x)")
 
     # exact compiled fuzzy inference vs scikit-fuzzy
     fuzzy_inference_costs()

@@ -51,7 +51,7 @@ def test_missing_parameters_file(tmp_path):
     (["compare", "--controllers", "pid,lqr"], "unknown controller 'lqr'; allowed: pid, fuzzy-pid"),
     (["compare", "--load-kg", "-3"], "load '-3' is not allowed"),
     (["compare", "--load-kg", "inf"], "not finite"),
-    (["demo", "--controller", "mpc"], "invalid choice: 'mpc'"),
+    (["demo", "--controller", "mpc"], "unknown controller 'mpc'; allowed: pid, fuzzy-pid"),
     (["demo", "--width", "4000", "--height", "2000"], "exceeds the model's off-screen buffer 1920x1080"),
     (["demo", "--width", "161", "--height", "120"], "even width and height"),
     (["demo", "--out", "/proc/forbidden/x.mp4"], "cannot be created"),

@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from rnmujoco.compare import EXTRA_KEYS, timeseries_columns
+from rnmujoco.comparison import EXTRA_KEYS, timeseries_columns
 from rnmujoco.metrics import RECORD_KEYS
 from rnmujoco.plant import ArmPlant
 from rnmujoco.runner import run_scenario

@@ -1,5 +1,13 @@
 """rnmujoco: the mechanical arm of an iron roughneck in MuJoCo, driven by a hydraulic pressure
-model, with PID, fuzzy PID, ADRC and TF-ADRC position control of its two cylinders."""
+model, with PID, fuzzy PID, ADRC and TF-ADRC position control of its two cylinders.
+
+The Python API (:mod:`rnmujoco.api`)::
+
+    import rnmujoco
+    res = rnmujoco.simulate(case="arc", controller="tf-adrc", load_kg=800)
+    res.metrics, res.timeseries                  # pandas DataFrames
+    table = rnmujoco.compare(["arc"], ["pid", "examples/sliding_mode.py:SlidingMode"])
+"""
 
 import os
 
@@ -8,3 +16,9 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 __version__ = "0.1.0"
+
+from .api import Result, compare, load_params, simulate  # noqa: E402
+from .errors import ControllerError, DivergenceError, ParameterError, UserError  # noqa: E402
+
+__all__ = ["simulate", "compare", "load_params", "Result", "UserError", "ParameterError",
+           "DivergenceError", "ControllerError", "__version__"]

@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 from .errors import DivergenceError, UserError
+from .params import OIL_TEMPERATURE_RANGE_C
 
 __all__ = ["main"]
 
@@ -70,9 +71,10 @@ def _temperatures(text: str) -> list[float]:
     out = []
     for part in text.split(","):
         v = _finite("temperature")(part.strip())
-        if not -40.0 <= v <= 150.0:
+        lo, hi = OIL_TEMPERATURE_RANGE_C
+        if not lo <= v <= hi:
             raise argparse.ArgumentTypeError(f"temperature {part.strip()!r} is not allowed; "
-                                             "allowed: -40 to 150 degC")
+                                             f"allowed: {lo:g} to {hi:g} degC")
         out.append(v)
     if len(set(out)) != len(out):
         raise argparse.ArgumentTypeError(f"temperatures {text!r} repeat a value")
@@ -117,7 +119,9 @@ def build_parser() -> argparse.ArgumentParser:
     from .controllers import CONTROLLERS
     from .tuning import TRAINING_CASES
     p = sub.add_parser("tune", help="tune one controller with a global optimiser (equal budget)")
-    p.add_argument("--controller", required=True, choices=list(CONTROLLERS))
+    p.add_argument("--controller", required=True, metavar="NAME",
+                   help=f"{', '.join(CONTROLLERS)}, or a plug-in PATH.py:NAME / "
+                        "package.module:NAME that declares a search_space")
     p.add_argument("--budget", type=_int_range("budget", 10, 100000), default=300,
                    help="closed-loop evaluations of the training case (default %(default)s)")
     p.add_argument("--case", choices=list(TRAINING_CASES), default="arc-loads",
@@ -145,7 +149,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "random-load, arc; also arc-random-load, not in all; default "
                         "%(default)s)")
     p.add_argument("--controllers", default="all",
-                   help="comma list of pid, fuzzy-pid, adrc, tf-adrc, or all (default %(default)s)")
+                   help="comma list of pid, fuzzy-pid, adrc, tf-adrc, all, and plug-ins "
+                        "PATH.py:NAME or package.module:NAME (default %(default)s)")
     p.add_argument("--load-kg", type=_finite("load", 0.0), default=None,
                    help="clamp-head load for the arc in kg (default: parameters, 500)")
     p.add_argument("--seed", type=_int_range("seed", 0, 2 ** 32 - 1), default=0,
@@ -164,7 +169,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("sweep", help="load x temperature x seed sweeps, batched or on Dask")
     p.add_argument("--controllers", default="all",
-                   help="comma list of pid, fuzzy-pid, adrc, tf-adrc, or all (default %(default)s)")
+                   help="comma list of pid, fuzzy-pid, adrc, tf-adrc, all, and plug-ins "
+                        "PATH.py:NAME or package.module:NAME (default %(default)s)")
     p.add_argument("--load-kg", default=None, metavar="START:STOP:N",
                    help="clamp-head loads in kg: START:STOP:N, a comma list or one value "
                         "(arm cases only; default: parameters, 500)")
@@ -193,8 +199,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_sweep)
 
     p = sub.add_parser("demo", help="render the arc-tracking demo video (MP4)")
-    p.add_argument("--controller", choices=list(CONTROLLERS), default="tf-adrc",
-                   help="controller of both cylinders (default %(default)s)")
+    p.add_argument("--controller", default="tf-adrc", metavar="NAME",
+                   help=f"controller of both cylinders: {', '.join(CONTROLLERS)} or a plug-in "
+                        "PATH.py:NAME / package.module:NAME (default %(default)s)")
+    p.add_argument("--controllers", default=None, metavar="C[,C...]",
+                   help="up to four controllers (names or plug-ins) in a 2 x 2 grid")
     p.add_argument("--compare", action="store_true",
                    help="all four controllers in a 2 x 2 grid, same arc and load")
     p.add_argument("--load-kg", type=_finite("load", 0.0), default=None,
@@ -265,9 +274,11 @@ def _cmd_tune(args) -> int:
     from .params import load_params
     from .tuning import params_to_toml, tune
 
+    from .controllers.plugins import resolve_controller
+    label = resolve_controller(args.controller).label     # a bad name or plug-in: exit 2 now
     params = load_params(args.params)
-    out = check_writable_file(args.out or f"out/tuned-{args.controller}.toml", (".toml",))
-    bar = _progress_bar(args.budget * args.restarts, f"tune {args.controller}")
+    out = check_writable_file(args.out or f"out/tuned-{_file_part(label)}.toml", (".toml",))
+    bar = _progress_bar(args.budget * args.restarts, f"tune {label}")
     last = [0]
 
     def progress(n):
@@ -280,7 +291,7 @@ def _cmd_tune(args) -> int:
                   progress, restarts=args.restarts, keys=keys)
     bar.close()
     write_text(out, params_to_toml(result))
-    print(f"{args.controller}: training cost J on {args.case} {result.start_cost:.1f} -> "
+    print(f"{label}: training cost J on {args.case} {result.start_cost:.1f} -> "
           f"{result.best_cost:.1f} after {result.evaluations} evaluations "
           f"({time.perf_counter() - t0:.0f} s); wrote {out}")
     for k, v in result.values.items():
@@ -289,7 +300,7 @@ def _cmd_tune(args) -> int:
 
 
 def _cmd_compare(args) -> int:
-    from .compare import resolve_cases, resolve_controllers, run_comparison
+    from .comparison import resolve_cases, resolve_controllers, run_comparison
     from .params import load_params
 
     cases = resolve_cases(args.case)
@@ -335,7 +346,7 @@ def _cmd_compare(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from .compare import resolve_controllers
+    from .comparison import resolve_controllers
     from .params import load_params
     from .scenarios import SCENARIOS, is_arm_case
     from .sweep import parse_grid, run_sweep, sweep_specs
@@ -388,6 +399,11 @@ def _cmd_sweep(args) -> int:
     return 3 if summary["failed"] else 0
 
 
+def _file_part(label: str) -> str:
+    import re
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", label)
+
+
 def _cmd_demo(args) -> int:
     from .outputs import check_writable_file
     from .params import load_params
@@ -397,8 +413,21 @@ def _cmd_demo(args) -> int:
     load = params.arm.clamp_head_load_kg if args.load_kg is None else args.load_kg
     if args.fps > 240:
         raise UserError(f"fps {args.fps:g} is not allowed; allowed: up to 240")
-    controllers = ["pid", "fuzzy-pid", "adrc", "tf-adrc"] if args.compare else [args.controller]
-    name = "compare" if args.compare else args.controller
+    from .controllers.plugins import resolve_controller, resolve_controllers
+    if args.compare and args.controllers:
+        raise UserError("--compare and --controllers both given; allowed: one of them")
+    if args.compare:
+        controllers = resolve_controllers("all")
+    elif args.controllers:
+        controllers = resolve_controllers(args.controllers)
+    else:
+        controllers = [resolve_controller(args.controller)]
+    if len(controllers) > 4:
+        raise UserError(f"--controllers {args.controllers!r} gives {len(controllers)} "
+                        "controllers; allowed: 1 to 4 (a 2 x 2 grid)")
+    name = ("compare" if args.compare else
+            "-".join(_file_part(c.label) for c in controllers))
+    labels = [c.label for c in controllers]
     out = check_writable_file(args.out or f"renders/arc-{name}.mp4", (".mp4",))
     from tqdm import tqdm
     bar = tqdm(total=None, desc="simulate+render+encode", unit="frame", disable=None)
@@ -413,7 +442,7 @@ def _cmd_demo(args) -> int:
     from .outputs import provenance, write_json
     write_json(out.with_suffix(".json"), {
         **provenance(params, None), "video": out.name, "still": result.still.name,
-        "controllers": controllers, "load_kg": load, "width": args.width, "height": args.height,
+        "controllers": labels, "load_kg": load, "width": args.width, "height": args.height,
         "fps": args.fps, "frames": result.frames, "tracking_error_mm": result.errors_mm,
         "diverged": result.diverged})
     print(f"wrote {result.path} ({result.frames} frames, {result.duration_s:.1f} s of video at "

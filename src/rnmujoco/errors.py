@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
-__all__ = ["UserError", "ParameterError", "WorkspaceError", "StrokeError", "DivergenceError"]
+__all__ = ["UserError", "ParameterError", "WorkspaceError", "StrokeError", "DivergenceError",
+           "ControllerError"]
 
 
-class UserError(Exception):
-    """Bad input: printed as one line, exit code 2, no traceback."""
+class UserError(ValueError):
+    """Bad input: printed as one line, exit code 2, no traceback. From Python, the same message
+    is raised as this ValueError subclass."""
 
 
 class ParameterError(UserError, ValueError):
@@ -33,3 +35,13 @@ class DivergenceError(RuntimeError):
         self.time_s = time_s
         self.cylinder = cylinder
         self.quantity = quantity
+
+
+class ControllerError(DivergenceError):
+    """A controller raised or returned a non-finite command: its run stops there, is marked
+    incomplete (with the controller and the time named) and the other runs go on."""
+
+    def __init__(self, message: str, *, time_s: float, cylinder: str | None = None,
+                 controller: str | None = None):
+        super().__init__(message, time_s=time_s, cylinder=cylinder, quantity="u_V")
+        self.controller = controller

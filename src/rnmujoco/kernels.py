@@ -38,6 +38,11 @@ N_HS = 15
 
 # ---------------------------------------------------------------- controller layouts
 PID, FUZZY_PID, ADRC, TF_ADRC = 0, 1, 2, 3
+# a controller written in Python (the plug-in protocol): the loop calls it between compiled
+# ticks and leaves its command in the state slot X_U, which the kernel then applies
+EXTERNAL = 4
+BUILTIN_KINDS = (PID, FUZZY_PID, ADRC, TF_ADRC)
+X_U = 0
 # parameters: common, then PID family or ADRC family
 C_KF, C_UMAX = 0, 1
 C_KP, C_KI, C_KD, C_TF, C_DKP, C_DKI, C_DKD, C_ES, C_ERS = range(2, 11)
@@ -494,6 +499,8 @@ def adrc_step(kind, cp, cs, g3, g3n, ref_m, y_m, dt):
 
 @njit(cache=True)
 def controller_step(kind, cp, cs, g3, g3n, g2, g2n, ref_m, y_m, dt):
+    if kind == EXTERNAL:
+        return cs[X_U]
     if kind <= FUZZY_PID:
         return pid_step(kind, cp, cs, g2, g2n, ref_m, y_m, dt)
     return adrc_step(kind, cp, cs, g3, g3n, ref_m, y_m, dt)
@@ -594,13 +601,15 @@ def run_ticks(k0, k1, n_sub, dt, tc, fn1, fn2, m_addr, d_addr,
               pos, vel, pidx, poff, act, load_act, ctrl, hp, hs, nsub, u, fl,
               arm, qfrc_bias, act_moment, rownnz, rowadr, colind,
               qpos, qvel, warn, bad_warn, rec, terms, record_terms, status,
-              head_force, has_head, xfrc, head_i):
+              head_force, has_head, xfrc, head_i, measured):
     """Ticks k0 <= k < k1 of one MjData: mj_step1 (positions, velocities, tendon lengths at
     the tick), control and record, then n_sub physics steps of [hydraulics, mj_step2,
-    mj_step1 of the next]. Stops after a tick whose state fails :func:`check_state`; returns
-    the number of ticks completed (status[1] = the failing tick)."""
+    mj_step1 of the next]. ``measured``: the caller has already run the first tick's mj_step1
+    (to give Python controllers the measurement). Stops after a tick whose state fails
+    :func:`check_state`; returns the number of ticks completed (status[1] = the failing tick)."""
     for k in range(k0, k1):
-        _call_mj(fn1, m_addr, d_addr)
+        if not (measured and k == k0):
+            _call_mj(fn1, m_addr, d_addr)
         control_tick(k, kinds, cp, cs, g3, g3n, g2, g2n, ref, ref_vel, loads, has_load,
                      pos, vel, pidx, poff, hs, u, fl, arm, qfrc_bias, act_moment, rownnz,
                      rowadr, colind, act, rec, terms, record_terms, tc, head_force, has_head,

@@ -12,6 +12,7 @@ import math
 import os
 from dataclasses import dataclass
 from functools import lru_cache
+from importlib import resources
 from pathlib import Path
 
 import mujoco
@@ -31,8 +32,8 @@ def _models_dir() -> Path:
     env = os.environ.get("RNMUJOCO_MODELS")
     if env:
         return Path(env)
-    # src/rnmujoco/model.py -> repository root / models (the package is installed editable)
-    return Path(__file__).resolve().parents[2] / "models"
+    # package data (so an installed wheel finds the arm); the repository's models/ links here
+    return Path(str(resources.files("rnmujoco") / "models"))
 
 
 MODELS_DIR = _models_dir()

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 
 from .errors import ParameterError
-from .params import OilParams, Params
+from .params import OIL_TEMPERATURE_RANGE_C, OilParams, Params
 
 __all__ = ["walther_coefficients", "kinematic_viscosity_mm2_s", "density_kg_m3",
            "oil_bulk_modulus_Pa", "effective_bulk_modulus_Pa", "leakage_m3_s_Pa",
@@ -73,14 +73,24 @@ def leakage_m3_s_Pa(oil: OilParams, ctp_ref: float, rho_ref: float, temperature_
     return ctp_ref * mu_ref / mu
 
 
+def check_temperature(temperature_c) -> float:
+    """``temperature_c`` as a float, or a ParameterError naming it and the allowed range."""
+    lo, hi = OIL_TEMPERATURE_RANGE_C
+    try:
+        t = float(temperature_c)
+    except (TypeError, ValueError):
+        t = math.nan
+    if isinstance(temperature_c, bool) or not (math.isfinite(t) and lo <= t <= hi):
+        raise ParameterError(f"oil temperature {temperature_c!r} degC is not allowed; allowed: "
+                             f"{lo:g} to {hi:g} degC")
+    return t
+
+
 def at_temperature(params: Params, temperature_c: float | None = None) -> Params:
     """Parameters with the hydraulics at oil temperature T (default: ``oil.temperature_c``);
     the hydraulics values of ``params`` are those at the reference temperature."""
     oil: OilParams = params.oil
-    t = oil.temperature_c if temperature_c is None else float(temperature_c)
-    if not (math.isfinite(t) and -40.0 <= t <= 150.0):
-        raise ParameterError(f"oil temperature {temperature_c!r} degC is not allowed; allowed: "
-                             "-40 to 150 degC")
+    t = oil.temperature_c if temperature_c is None else check_temperature(temperature_c)
     h = params.hydraulics
     if t == oil.reference_temperature_c:
         return params.replace("oil", temperature_c=t)

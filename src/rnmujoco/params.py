@@ -29,6 +29,10 @@ __all__ = [
 ]
 
 
+# the oil temperatures the viscosity and bulk-modulus laws are used over (docs/hydraulics.md)
+OIL_TEMPERATURE_RANGE_C = (-40.0, 150.0)
+
+
 def _spec(lo: float, hi: float, unit: str, *, lo_open: bool = True, hi_open: bool = False,
           integer: bool = False):
     """Dataclass field metadata: the allowed range (open/closed ends) and the unit."""
@@ -106,8 +110,8 @@ class OilParams:
     """Oil temperature and the data that map it onto viscosity, leakage and bulk modulus
     (README "Oil temperature"; the hydraulics section's values hold at the reference)."""
 
-    temperature_c: float = _spec(-40.0, 150.0, "degC", lo_open=False)
-    reference_temperature_c: float = _spec(-40.0, 150.0, "degC", lo_open=False)
+    temperature_c: float = _spec(*OIL_TEMPERATURE_RANGE_C, "degC", lo_open=False)
+    reference_temperature_c: float = _spec(*OIL_TEMPERATURE_RANGE_C, "degC", lo_open=False)
     viscosity_40c_mm2_s: float = _spec(0.0, 1e4, "mm^2/s")
     viscosity_100c_mm2_s: float = _spec(0.0, 1e4, "mm^2/s")
     thermal_expansion_per_K: float = _spec(0.0, 0.01, "1/K", lo_open=False)
@@ -214,6 +218,7 @@ SECTIONS: dict[str, type] = {
 
 PLANTS = ("arm", "bench")
 BENCH_SUFFIX = ".bench"
+PLUGIN_PREFIX = "plugins."
 
 
 def _bench_parent(section: str) -> str | None:
@@ -237,6 +242,8 @@ class Params:
     source: str | None
     sha256: str
     bench_overrides: dict[str, dict[str, Any]] = field(default_factory=dict)
+    #: ``[plugins.<name>]`` tables: values for plug-in controllers, checked by :meth:`plugin`
+    plugins: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def __getattr__(self, name: str) -> Any:
         sections = self.__dict__.get("sections", {})
@@ -256,12 +263,37 @@ class Params:
     def __getitem__(self, name: str) -> Any:
         return self.sections[name]
 
-    def replace(self, section: str, **changes: Any) -> "Params":
-        """A copy with some values of one section (or bench sub-table) changed, validated like a
-        file: an unknown section or key is an error naming it and the allowed ones."""
+    def plugin(self, name: str, defaults: dict[str, Any] | None = None) -> dict[str, Any]:
+        """The values of plug-in controller ``name``: its ``defaults`` with the parameters
+        file's ``[plugins.<name>]`` on top; a key not among the defaults is an error."""
+        values = dict(self.plugins.get(name, {}))
+        if defaults is None:
+            return values
+        for key in values:
+            if key not in defaults:
+                raise ParameterError(f"unknown key plugins.{name}.{key}; allowed: "
+                                     f"{', '.join(defaults) or '(none)'}")
+        return {**defaults, **values}
+
+    def with_plugin(self, name: str, **values: Any) -> "Params":
+        """A copy with values of ``[plugins.<name>]`` set (numbers, checked finite)."""
+        merged = self._layers()
+        merged.setdefault(f"{PLUGIN_PREFIX}{name}", {}).update(values)
+        return _build(merged, {}, self.source)
+
+    def _layers(self) -> dict[str, dict[str, Any]]:
+        """Every section as plain values: arm sections, bench sub-tables as their overrides,
+        plug-in tables (what :func:`_build` takes back)."""
         merged = {k: dataclasses.asdict(v) for k, v in self.sections.items()
                   if _bench_parent(k) is None}
         merged.update({k: dict(v) for k, v in self.bench_overrides.items()})
+        merged.update({f"{PLUGIN_PREFIX}{k}": dict(v) for k, v in self.plugins.items()})
+        return merged
+
+    def replace(self, section: str, **changes: Any) -> "Params":
+        """A copy with some values of one section (or bench sub-table) changed, validated like a
+        file: an unknown section or key is an error naming it and the allowed ones."""
+        merged = self._layers()
         parent = _bench_parent(section)
         known = merged.get(parent or section) if (parent or section) in SECTIONS else None
         if known is None:
@@ -344,9 +376,36 @@ def _range(md: dict[str, Any]) -> str:
     return f"{lo}{md['lo']:g}, {md['hi']:g}{hi} {md['unit']}"
 
 
+def _plugin_tables(layers: list[dict[str, dict[str, Any]]], source: str | None,
+                   text: str | None) -> dict[str, dict[str, Any]]:
+    """``[plugins.<name>]`` tables from the layers (later wins), their values checked to be
+    finite numbers, strings or booleans (the plug-in checks its keys, :meth:`Params.plugin`)."""
+    out: dict[str, dict[str, Any]] = {}
+    for layer in layers:
+        for section, values in layer.items():
+            if not section.startswith(PLUGIN_PREFIX):
+                continue
+            name = section[len(PLUGIN_PREFIX):]
+            for key, value in values.items():
+                ok = isinstance(value, (str, bool)) or (
+                    isinstance(value, (int, float)) and math.isfinite(value))
+                if not ok:
+                    line = _line_of(text, section, key)
+                    raise ParameterError(
+                        f"{source or 'parameters'}{f' line {line}' if line else ''}: "
+                        f"{section}.{key} = {value!r} is not allowed; allowed: a finite number, "
+                        "a string or a boolean")
+                out.setdefault(name, {})[key] = float(value) if isinstance(value, int) and \
+                    not isinstance(value, bool) else value
+    return out
+
+
 def _build(defaults: dict[str, dict[str, Any]], overrides: dict[str, dict[str, Any]],
            source: str | None, text: str | None = None) -> Params:
     sections: dict[str, Any] = {}
+    plugins = _plugin_tables([defaults, overrides], source, text)
+    defaults = {k: v for k, v in defaults.items() if not k.startswith(PLUGIN_PREFIX)}
+    overrides = {k: v for k, v in overrides.items() if not k.startswith(PLUGIN_PREFIX)}
     allowed_sections = sorted({*SECTIONS, *(f"{c}{BENCH_SUFFIX}" for c in SECTIONS
                                            if c.startswith("controllers."))})
     for section, values in overrides.items():
@@ -356,7 +415,7 @@ def _build(defaults: dict[str, dict[str, Any]], overrides: dict[str, dict[str, A
             line = _header_line(text, section)
             raise ParameterError(
                 f"{source or 'parameters'}{f' line {line}' if line else ''}: unknown section "
-                f"[{section}]; allowed: {', '.join(allowed_sections)}")
+                f"[{section}]; allowed: {', '.join(allowed_sections)}, plugins.<name>")
         for key in values:
             if key not in known:
                 line = _line_of(text, section, key)
@@ -403,10 +462,13 @@ def _build(defaults: dict[str, dict[str, Any]], overrides: dict[str, dict[str, A
         bench_overrides[sub] = checked
         sections[sub] = cls(**{**base, **checked})
     _check_consistency(sections, source)
-    blob = json.dumps({k: dataclasses.asdict(v) for k, v in sections.items()}, sort_keys=True)
+    hashed: dict[str, Any] = {k: dataclasses.asdict(v) for k, v in sections.items()}
+    if plugins:     # (without plug-in tables the hash is what it was before they existed)
+        hashed.update({f"{PLUGIN_PREFIX}{k}": v for k, v in plugins.items()})
+    blob = json.dumps(hashed, sort_keys=True)
     return Params(sections=sections, source=source,
                   sha256=hashlib.sha256(blob.encode()).hexdigest(),
-                  bench_overrides=bench_overrides)
+                  bench_overrides=bench_overrides, plugins=plugins)
 
 
 def _header_line(text: str | None, section: str) -> int | None:
@@ -494,11 +556,18 @@ def max_natural_frequency_rad_s(h: HydraulicParams, mass_kg: float) -> float:
     return best
 
 
-def load_params(path: str | Path | None = None) -> Params:
-    """Defaults, overridden by the TOML file at ``path`` (if given), validated."""
+def load_params(path: str | Path | None = None, **overrides: Any) -> Params:
+    """Defaults, overridden by the TOML file at ``path`` (if given), then by ``overrides``,
+    all validated alike (an unknown section or key is a ParameterError naming it and the
+    allowed ones).
+
+    ``overrides`` mirror the TOML tables, ``section={key: value}`` with nested tables as nested
+    dicts (``controllers={"pid": {"kp": 50}}``, ``oil={"temperature_c": 70}``), or dotted keys
+    (``**{"controllers.pid.kp": 50}``)."""
     defaults = _flatten(tomllib.loads(_default_text()))
+    extra = _overrides_from_kwargs(overrides)
     if path is None:
-        return _build(defaults, {}, None)
+        return _build(defaults, extra, "<python overrides>" if extra else None)
     path = Path(path)
     try:
         text = path.read_text()
@@ -512,12 +581,43 @@ def load_params(path: str | Path | None = None) -> Params:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError(f"{path}: malformed TOML: {exc}") from None
-    overrides = _flatten(doc)
-    if "<top level>" in overrides:
-        key = next(iter(overrides["<top level>"]))
+    file_overrides = _flatten(doc)
+    if "<top level>" in file_overrides:
+        key = next(iter(file_overrides["<top level>"]))
         raise ParameterError(f"{path}: key {key!r} must be inside a [section]; allowed: "
                              f"{', '.join(sorted(defaults))}")
-    return _build(defaults, overrides, str(path), text)
+    if extra:
+        # check the file alone first, so that its errors keep their line numbers
+        _build(defaults, file_overrides, str(path), text)
+        for section, values in extra.items():
+            file_overrides.setdefault(section, {}).update(values)
+        return _build(defaults, file_overrides, f"{path} (+ python overrides)")
+    return _build(defaults, file_overrides, str(path), text)
+
+
+def _overrides_from_kwargs(overrides: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """``load_params`` keyword overrides -> {"section": {key: value}} (like a parsed file)."""
+    nested: dict[str, Any] = {}
+    for key, value in overrides.items():
+        if isinstance(value, dict):
+            node = nested
+            for part in key.split("."):
+                node = node.setdefault(part, {})
+                if not isinstance(node, dict):
+                    raise ParameterError(f"override {key!r} clashes with a value; allowed: "
+                                         "section={key: value} or 'section.key'=value")
+            node.update(value)
+        else:
+            section, dot, leaf = key.rpartition(".")
+            if not dot:
+                raise ParameterError(f"override {key}={value!r} names no section; allowed: "
+                                     "section={key: value} or 'section.key'=value, sections: "
+                                     f"{', '.join(sorted(SECTIONS))}")
+            node = nested
+            for part in section.split("."):
+                node = node.setdefault(part, {})
+            node[leaf] = value
+    return _flatten(nested)
 
 
 _DEFAULT: Params | None = None

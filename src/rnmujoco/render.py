@@ -129,10 +129,10 @@ def _lines(ctrl: str, load_kg: float, t: float, loop) -> list[str]:
     return out
 
 
-def run_demo(params, controllers: list[str], load_kg: float, out: Path, width: int, height: int,
+def run_demo(params, controllers: list, load_kg: float, out: Path, width: int, height: int,
              fps: float, duration_s: float | None = None, progress=None) -> DemoResult:
-    """Simulate the round-trip arc with each controller and write one MP4 (2 x 2 grid when
-    there are four controllers) plus a PNG still beside it."""
+    """Simulate the round-trip arc with each controller (1 to 4: built-in names, plug-in specs
+    or objects) and write one MP4 (a 2 x 2 grid for several) plus a PNG still beside it."""
     import imageio_ffmpeg
     import mediapy
 
@@ -140,11 +140,18 @@ def run_demo(params, controllers: list[str], load_kg: float, out: Path, width: i
     from .runner import make_loop
     from .scenarios import make_scenario
 
+    from .controllers.plugins import resolve_controller
     from .model import ARM_XML, _compiled
+    if not 1 <= len(controllers) <= 4:
+        from .errors import UserError
+        raise UserError(f"{len(controllers)} controllers given to the demo; allowed: 1 to 4 "
+                        "(a 2 x 2 grid)")
+    choices = [resolve_controller(c) for c in controllers]
+    controllers = [c.label for c in choices]
     grid = len(controllers) > 1
     check_video_size(_compiled(str(ARM_XML)), width, height, grid)  # before any work
     scenario = make_scenario("arc", None, params.simulation.control_period_s, 0, load_kg)
-    loops = [make_loop(scenario, c, params) for c in controllers]
+    loops = [make_loop(scenario, c, params) for c in choices]
     pw, ph = (width // 2, height // 2) if grid else (width, height)
     plan_xy = np.column_stack(scenario.plan.head_xy(np.linspace(0, scenario.plan.duration_s, 80)))
     views = [ArmView(lp.plant.m, pw, ph, plan_xy) for lp in loops]
@@ -172,10 +179,10 @@ def run_demo(params, controllers: list[str], load_kg: float, out: Path, width: i
                     if ctrl in diverged:
                         lines.append("DIVERGED: " + diverged[ctrl][:60])
                     panels.append(overlay(img, lines))
-                if grid:
-                    top = np.concatenate(panels[:2], axis=1)
-                    bottom = np.concatenate(panels[2:4] if len(panels) >= 4 else
-                                            [panels[2], np.zeros_like(panels[2])], axis=1)
+                if grid:       # 2 x 2, empty tiles black
+                    tiles = panels + [np.zeros_like(panels[0])] * (4 - len(panels))
+                    top = np.concatenate(tiles[:2], axis=1)
+                    bottom = np.concatenate(tiles[2:4], axis=1)
                     frame = np.concatenate([top, bottom], axis=0)
                 else:
                     frame = panels[0]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .controllers import make_controller
+from .controllers.plugins import resolve_controller
 from .errors import DivergenceError
 from .params import Params
 from .plant import ArmPlant, BenchPlant
@@ -25,25 +25,29 @@ def build_plant(scenario: Scenario, params: Params):
     return plant
 
 
-def make_loop(scenario: Scenario, controller: str, params: Params,
+def make_loop(scenario: Scenario, controller, params: Params,
               record_terms: bool = False) -> ClosedLoop:
-    """A steppable closed loop of ``scenario`` with ``controller`` (for rendering in lockstep)."""
+    """A steppable closed loop of ``scenario`` with ``controller`` (a built-in name, a plug-in
+    spec, factory, class or object: :func:`rnmujoco.controllers.plugins.resolve_controller`),
+    one per cylinder (for rendering in lockstep)."""
+    choice = resolve_controller(controller)
     plant = build_plant(scenario, params)
-    controllers = {c: make_controller(controller, params, scenario.kind)
-                   for c in scenario.cylinders}
+    controllers = {c: choice.make(c, params, scenario.kind) for c in scenario.cylinders}
     return ClosedLoop(plant, controllers, scenario.reference_m, scenario.reference_vel_m_s,
                       params.simulation.control_period_s, scenario.load_N, record_terms,
                       scenario.head_force_N)
 
 
-def run_scenario(scenario: Scenario, controller: str, params: Params, progress=None,
+def run_scenario(scenario: Scenario, controller, params: Params, progress=None,
                  record_terms: bool = True) -> Recording:
-    """Run ``scenario`` with ``controller`` on every cylinder to the end; DivergenceError
-    (carrying the partial recording) if the plant leaves its physical range."""
-    info = dict(case=scenario.name, controller=controller, seed=scenario.seed,
+    """Run ``scenario`` with ``controller`` (as :func:`make_loop`) on every cylinder to the
+    end; DivergenceError (carrying the partial recording) if the plant leaves its physical
+    range, ControllerError if a Python controller raises or returns a non-finite command."""
+    choice = resolve_controller(controller)
+    info = dict(case=scenario.name, controller=choice.label, seed=scenario.seed,
                 load_kg=scenario.load_kg)
     try:
-        rec = run_loop(make_loop(scenario, controller, params, record_terms), progress)
+        rec = run_loop(make_loop(scenario, choice, params, record_terms), progress)
     except DivergenceError as exc:
         exc.recording.info.update(info)   # the partial record says what it is, too
         raise

@@ -176,4 +176,8 @@ def make_scenario(name: str, cylinder: str | None, control_period_s: float, seed
         raise UserError(f"unknown case {name!r}; allowed: {', '.join(SCENARIOS)}, all")
     if not is_arm_case(name) and cylinder not in CYLINDERS:
         raise UserError(f"unknown cylinder {cylinder!r}; allowed: {', '.join(CYLINDERS)}")
+    if isinstance(load_kg, bool) or not isinstance(load_kg, (int, float)) or \
+            not math.isfinite(load_kg) or load_kg < 0:
+        raise UserError(f"clamp-head load {load_kg!r} kg is not allowed; allowed: a finite "
+                        "mass >= 0 kg")
     return SCENARIOS[name](cylinder, control_period_s, seed=seed, load_kg=load_kg)

@@ -14,17 +14,34 @@ share their state arrays with it, so they show the current state between stretch
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
+import mujoco
+
 from . import kernels as K
 from .controllers import Controller
-from .errors import DivergenceError
+from .errors import ControllerError, DivergenceError
 from .plant import _BAD_WARNINGS, Plant, raise_status
 
-__all__ = ["Recording", "ClosedLoop", "simulate", "run_loop", "QUANTITIES"]
+__all__ = ["Recording", "ClosedLoop", "simulate", "run_loop", "QUANTITIES", "is_compiled"]
+
+K_NO_GRID = np.zeros(8)
+# what a Python controller's recorded terms hold: its command
+EXTERNAL_TERMS = {"u": K.X_U}
+
+
+def is_compiled(ctl) -> bool:
+    """A built-in controller, stepped by the compiled loop."""
+    return isinstance(ctl, Controller) and ctl.kind in K.BUILTIN_KINDS
+
+
+def controller_label(ctl) -> str:
+    name = getattr(ctl, "name", None)
+    return name if isinstance(name, str) and name else type(ctl).__name__
 
 # per-cylinder recorded quantities (SI inside; converted to mm, kN, MPa only when written)
 QUANTITIES = ("ref_m", "pos_m", "vel_m_s", "ref_vel_m_s", "u_V", "p1_Pa", "p2_Pa", "force_N",
@@ -87,15 +104,24 @@ class ClosedLoop:
         self.rec = np.full((self.n, nc, len(QUANTITIES)), np.nan)   # tick-major: one tick's
         # record is contiguous (batches write many simulations' ticks in turn)
         self.record_terms = record_terms
-        self.kinds = np.array([controllers[c].kind for c in self.cyls], dtype=np.int64)
+        # built-in controllers run compiled; any other object (the plug-in protocol,
+        # rnmujoco.controllers.plugins) is called from Python once per tick
+        self.external = {i: controllers[c] for i, c in enumerate(self.cyls)
+                         if not is_compiled(controllers[c])}
+        self.kinds = np.array([K.EXTERNAL if i in self.external else controllers[c].kind
+                               for i, c in enumerate(self.cyls)], dtype=np.int64)
         self.cp = np.zeros((nc, K.N_CP))
         self.cs = np.zeros((nc, K.N_CS))
         self.term_rec = np.full((self.n if record_terms else 1, nc, K.N_CS), np.nan)
-        grids = [controllers[c].surfaces() for c in self.cyls]
+        grids = [controllers[c].surfaces() if i not in self.external else
+                 (K_NO_GRID, 2, K_NO_GRID, 2) for i, c in enumerate(self.cyls)]
         self.g3, self.g3n = max((g[:2] for g in grids), key=lambda g: g[1])
         self.g2, self.g2n = max((g[2:] for g in grids), key=lambda g: g[1])
         for i, c in enumerate(self.cyls):
             ctl = controllers[c]
+            if i in self.external:
+                self._call_external(ctl.reset, c, 0.0, plant.position_m(c))
+                continue
             ctl.check_dt(control_period_s)
             ctl.reset(plant.position_m(c))
             ctl.bind(self.cp[i], self.cs[i])
@@ -129,7 +155,38 @@ class ClosedLoop:
         if not self.record_terms:
             return {}
         return {c: {name: self.term_rec[:, i, j] for name, j in
-                    self.controllers[c].term_index.items()} for i, c in enumerate(self.cyls)}
+                    (EXTERNAL_TERMS if i in self.external else
+                     self.controllers[c].term_index).items()} for i, c in enumerate(self.cyls)}
+
+    def _call_external(self, fn, cylinder: str, t_s: float, *args) -> float | None:
+        """Call a Python controller's method; its exception becomes a ControllerError that
+        names the controller, the cylinder and the time."""
+        try:
+            return fn(*args)
+        except Exception as exc:
+            name = controller_label(self.controllers[cylinder])
+            raise ControllerError(
+                f"controller {name!r} (cylinder {cylinder}) raised {type(exc).__name__} at "
+                f"t = {t_s:.4f} s: {exc}", time_s=t_s, cylinder=cylinder,
+                controller=name) from exc
+
+    def _external_tick(self, k: int, pos: np.ndarray) -> None:
+        """The Python controllers' commands for tick k (after its mj_step1), into cs[X_U]."""
+        t = k * self.tc
+        for i, ctl in self.external.items():
+            c = self.cyls[i]
+            y = float(pos[self.plant.pidx[i]] - self.plant.poff[i])
+            u = self._call_external(ctl, c, t, float(self.ref[k, i]), y, self.tc)
+            try:
+                u = float(u)
+            except (TypeError, ValueError):
+                u = math.nan
+            if not math.isfinite(u):
+                name = controller_label(ctl)
+                raise ControllerError(
+                    f"controller {name!r} (cylinder {c}) returned a non-finite command "
+                    f"u = {u!r} V at t = {t:.4f} s", time_s=t, cylinder=c, controller=name)
+            self.cs[i, K.X_U] = u
 
     def advance(self, ticks: int) -> None:
         """Up to ``ticks`` control ticks: measure, control, record, hold u over the physics
@@ -140,16 +197,33 @@ class ClosedLoop:
         m = p.m
         act_moment = d.actuator_moment if self.arm else np.zeros(1)
         ints = np.zeros(1, dtype=np.int64)
-        k = K.run_ticks(
-            self.k, k1, self.n_sub, p.dt, self.tc, self._fn[0], self._fn[1], m._address,
-            d._address, self.kinds, self.cp, self.cs, self.g3, self.g3n, self.g2, self.g2n,
-            self.ref, self.ref_vel, self.load, self.has_load, p.pos_src, p.vel_src, p.pidx,
-            p.poff, p.act, p.load_act, d.ctrl, p.hp, p.hs, p.nsub, self.u, self.fl, self.arm,
-            d.qfrc_bias, act_moment, d.moment_rownnz if self.arm else ints,
-            d.moment_rowadr if self.arm else ints, d.moment_colind if self.arm else ints,
-            d.qpos, d.qvel, p.warnings, _BAD_WARNINGS, self.rec, self.term_rec,
-            self.record_terms, self.status, self.head_force, self.has_head,
-            d.xfrc_applied.reshape(-1), self.head_i)
+        args = (self.n_sub, p.dt, self.tc, self._fn[0], self._fn[1], m._address,
+                d._address, self.kinds, self.cp, self.cs, self.g3, self.g3n, self.g2, self.g2n,
+                self.ref, self.ref_vel, self.load, self.has_load, p.pos_src, p.vel_src, p.pidx,
+                p.poff, p.act, p.load_act, d.ctrl, p.hp, p.hs, p.nsub, self.u, self.fl,
+                self.arm, d.qfrc_bias, act_moment, d.moment_rownnz if self.arm else ints,
+                d.moment_rowadr if self.arm else ints, d.moment_colind if self.arm else ints,
+                d.qpos, d.qvel, p.warnings, _BAD_WARNINGS, self.rec, self.term_rec,
+                self.record_terms, self.status, self.head_force, self.has_head,
+                d.xfrc_applied.reshape(-1), self.head_i)
+        if not self.external:
+            k = K.run_ticks(self.k, k1, *args, False)
+        else:
+            # tick by tick: mj_step1 here, the Python controllers' commands, then the compiled
+            # rest of the tick (control of the built-in ones, record, physics steps)
+            k = self.k
+            try:
+                while k < k1:
+                    mujoco.mj_step1(m, d)
+                    self._external_tick(k, p.pos_src)
+                    k = K.run_ticks(k, k + 1, *args, True)
+                    if self.status[0] != K.OK:
+                        break
+            except ControllerError as exc:
+                self.k = k
+                exc.recording = Recording(self.t, self.data, self.terms, complete=False,
+                                          error=str(exc), info=self.limits_info()).truncated(k)
+                raise
         for i, c in enumerate(self.cyls):
             p.load_N[c] = float(self.fl[i])
         self.k = k
@@ -165,8 +239,21 @@ class ClosedLoop:
                 raise
 
     def limits_info(self) -> dict:
-        """What the metrics need besides the time series: each controller's output limit."""
-        return {"u_limit_V": {c: float(self.controllers[c].u_max) for c in self.cyls}}
+        """What the metrics need besides the time series: each controller's output limit (a
+        plug-in's ``output_limit_V``, else the valve's full-current command)."""
+        return {"u_limit_V": {c: self._u_limit(i) for i, c in enumerate(self.cyls)}}
+
+    def _u_limit(self, i: int) -> float:
+        ctl = self.controllers[self.cyls[i]]
+        if i not in self.external:
+            return float(ctl.u_max)
+        limit = getattr(ctl, "output_limit_V", None)
+        if limit is None:
+            limit = getattr(ctl, "u_max", None)
+        if limit is None:
+            hp = self.plant.hp[i]
+            limit = hp[K.H_IMAX] / hp[K.H_KA]
+        return float(limit)
 
     def step(self) -> None:
         """One control tick (see :meth:`advance`)."""

@@ -27,6 +27,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
@@ -61,12 +62,21 @@ class RunSpec:
     temperature_c: float
     seed: int
     friction: bool
+    #: a plug-in's spec (PATH.py:NAME or package.module:NAME; ``controller`` is its label),
+    #: which every worker resolves itself; None for a built-in controller
+    plugin: str | None = None
 
     @property
     def run_id(self) -> str:
         load = "" if self.load_kg is None else f"{self.load_kg:g}kg_"
-        return (f"{self.case}_{self.controller}_{load}{self.temperature_c:g}C_"
+        label = re.sub(r"[^A-Za-z0-9_.-]+", "_", self.controller)
+        return (f"{self.case}_{label}_{load}{self.temperature_c:g}C_"
                 f"s{self.seed}_{'fric' if self.friction else 'nofric'}")
+
+    @property
+    def controller_spec(self) -> str:
+        """What the runner resolves: the built-in name or the plug-in spec."""
+        return self.plugin or self.controller
 
 
 def parse_grid(text: str, kind: str = "load", lo: float = 0.0) -> list[float]:
@@ -100,11 +110,20 @@ def parse_grid(text: str, kind: str = "load", lo: float = 0.0) -> list[float]:
     return values
 
 
-def sweep_specs(case: str, controllers: Sequence[str], loads_kg: Sequence[float | None],
+def sweep_specs(case: str, controllers: Sequence, loads_kg: Sequence[float | None],
                 temperatures_c: Sequence[float], seeds: int, friction: bool) -> list[RunSpec]:
-    """The product of the grids, in a fixed order (loads [None] for a bench case)."""
-    return [RunSpec(case, c, None if kg is None else float(kg), float(t), s, friction)
-            for t in temperatures_c for kg in loads_kg for c in controllers for s in range(seeds)]
+    """The product of the grids, in a fixed order (loads [None] for a bench case).
+    ``controllers``: built-in names, plug-in specs or :class:`ControllerChoice` objects."""
+    from .controllers.plugins import resolve_controller
+    choices = [resolve_controller(c) for c in controllers]
+    for c in choices:
+        if not c.compiled and c.spec is None:
+            raise UserError(f"controller {c.label!r} was given as a Python object; a sweep "
+                            "needs a spec its workers can import: PATH.py:NAME or "
+                            "package.module:NAME")
+    return [RunSpec(case, c.label, None if kg is None else float(kg), float(t), s, friction,
+                    None if c.compiled else c.spec)
+            for t in temperatures_c for kg in loads_kg for c in choices for s in range(seeds)]
 
 
 # ------------------------------------------------------------------ running (on any worker)
@@ -157,7 +176,7 @@ def run_specs(specs: Sequence[RunSpec], params: Params, batched: bool = True,
         """One run on its own: its Recording (partial if it diverged), or None after marking
         the run failed."""
         try:
-            return run_scenario(sc, s.controller, p, record_terms=False)
+            return run_scenario(sc, s.controller_spec, p, record_terms=False)
         except DivergenceError as exc:
             return exc.recording
         except Exception as exc:
@@ -165,8 +184,8 @@ def run_specs(specs: Sequence[RunSpec], params: Params, batched: bool = True,
             return None
 
     groups: dict[tuple, list] = {}
-    for job in jobs:
-        groups.setdefault((job[2].name, job[1]), []).append(job)
+    for job in jobs:      # plug-ins (Python, called per tick) run one by one
+        groups.setdefault((job[2].name, job[1], job[0].plugin), []).append(job)
     n_jobs = max(1, len(jobs))
     done_jobs = 0
 
@@ -176,7 +195,7 @@ def run_specs(specs: Sequence[RunSpec], params: Params, batched: bool = True,
 
     for group in groups.values():
         t0 = time.perf_counter()
-        if batched:
+        if batched and group[0][0].plugin is None:
             from .batch import BatchedLoop
             try:
                 loops = [make_loop(sc, s.controller, p) for s, _, sc, p in group]

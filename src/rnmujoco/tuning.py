@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .controllers.plugins import resolve_controller
 from .errors import DivergenceError, ParameterError, UserError
 from .metrics import oscillation_rms
 from .model import CYLINDERS
@@ -58,7 +59,7 @@ OMEGA_O_MAX_RAD_S = {"arm": 30.0, "bench": 500.0}
 
 def _adrc_space(plant: str) -> dict[str, tuple[float, float, bool]]:
     return {"b0": (10.0, 1e5, True), "omega_o_rad_s": (5.0, OMEGA_O_MAX_RAD_S[plant], True),
-            "omega_c_rad_s": (0.5, 60.0, True), "td_r0": (5.0, 5000.0, True),
+            "omega_c_rad_s": (0.5, 200.0, True), "td_r0": (5.0, 5000.0, True),
             "td2_r0": (100.0, 1e6, True)}
 
 
@@ -119,12 +120,12 @@ def _cost_of(params: Params, controller: str, case: str, seed: int) -> float:
     total = 0.0
     dt = params.simulation.control_period_s
     for sc in _training_scenarios(case, dt, seed, params.arm.clamp_head_load_kg):
-        umax = params.controller(controller, sc.kind).output_limit_V
         try:
             rec = run_scenario(sc, controller, params, record_terms=False)
         except DivergenceError:
             return DIVERGED
         for cyl in sc.cylinders:
+            umax = rec.info["u_limit_V"][cyl]
             d = rec.data[cyl]
             e = d["ref_m"] - d["pos_m"]
             u = d["u_V"]
@@ -205,7 +206,10 @@ class _Objective:
 
 def with_values(params: Params, controller: str, case: str, values: dict) -> Params:
     """``params`` with ``values`` in the sections ``case`` trains: ``[controllers.X]`` for the
-    arm, ``[controllers.X.bench]`` for the bench, both for a mixed case."""
+    arm, ``[controllers.X.bench]`` for the bench, both for a mixed case; a plug-in's values go
+    to its ``[plugins.<name>]`` table."""
+    if controller not in SEARCH_SPACES:
+        return params.with_plugin(resolve_controller(controller).label, **values)
     for plant in training_plants(case):
         section = f"controllers.{controller}" + (".bench" if plant == "bench" else "")
         params = params.replace(section, **values)
@@ -248,21 +252,36 @@ def tune(params: Params, controller: str, budget: int = 300, case: str = "arc-lo
 def _tune_once(params: Params, controller: str, budget: int, case: str, seed: int,
                optimiser_seed: int, workers: int, progress, keys=None) -> TuneResult:
     from scipy.optimize import differential_evolution
-    if controller not in SEARCH_SPACES:
-        raise UserError(f"unknown controller {controller!r}; allowed: {', '.join(SEARCH_SPACES)}")
     if case not in TRAINING_CASES:
         raise UserError(f"unknown training case {case!r}; allowed: {', '.join(TRAINING_CASES)}")
     plants = training_plants(case)
-    cparams = params.controller(controller, plants[0])
-    space = search_space(controller, "arm" if "arm" in plants else "bench",
-                         getattr(cparams, "fuzzy_mode", "schedule"))
+    if controller in SEARCH_SPACES:
+        cparams = params.controller(controller, plants[0])
+        space = search_space(controller, "arm" if "arm" in plants else "bench",
+                             getattr(cparams, "fuzzy_mode", "schedule"))
+        current = {k: getattr(cparams, k) for k in space}
+    else:       # a plug-in: its declared search space, its [plugins.<name>] values
+        choice = resolve_controller(controller)
+        space = {k: (lo, hi, scale == "log") for k, (lo, hi, scale) in
+                 choice.search_space.items()}
+        if not space:
+            raise UserError(f"controller {choice.label!r} declares no search_space; allowed: "
+                            "a class attribute search_space = {key: (low, high, 'log' or "
+                            "'linear')}")
+        values = params.plugin(choice.label, choice.parameters or None)
+        missing = [k for k in space if k not in values]
+        if missing:
+            raise UserError(f"controller {choice.label!r}: no start value for "
+                            f"{', '.join(missing)}; allowed: declare them in its parameters "
+                            f"= {{key: default}} or in [plugins.{choice.label}]")
+        current = {k: float(values[k]) for k in space}
     if keys:
         unknown = [k for k in keys if k not in space]
         if unknown:
             raise UserError(f"--keys {','.join(unknown)}: not tuned parameters of {controller}; "
                             f"allowed: {', '.join(space)}")
         space = {k: space[k] for k in keys}
-    start = {k: getattr(cparams, k) for k in space}
+    start = {k: current[k] for k in space}
     bounds = _bounds(space)
     x0 = _to_unit(space, start)
     dims = len(space)
@@ -314,6 +333,12 @@ def params_to_toml(result: TuneResult) -> str:
         + (f"; per restart: {', '.join(f'{c:.6g}' for c in result.restart_costs)}"
            if result.restarts > 1 else ""),
     ]
+    if result.controller not in SEARCH_SPACES:
+        label = resolve_controller(result.controller).label
+        lines.append(f"[plugins.{label}]")
+        for k, v in result.params.plugin(label).items():
+            lines.append(f"{k} = {v!r}")
+        return "\n".join(lines) + "\n"
     for plant in training_plants(result.case):
         c = result.params.controller(result.controller, plant)
         lines.append(f"[controllers.{result.controller}" + (".bench]" if plant == "bench" else "]"))

@@ -27,8 +27,12 @@ saturate = K.saturate
 
 
 class Controller(ABC):
+    """Base of the built-in controllers. A subclass that keeps ``kind = EXTERNAL`` is a Python
+    controller (the plug-in protocol): it must implement ``__call__`` and ``reset``, and the
+    closed loop calls them once per tick."""
+
     name: str = ""
-    kind: int = -1
+    kind: int = K.EXTERNAL
     #: term name -> index in the state row ``cs``
     term_index: dict[str, int] = {}
 
@@ -54,6 +58,9 @@ class Controller(ABC):
 
     def __call__(self, reference_m: float, measured_m: float, dt_s: float) -> float:
         """Valve command u [V] for this control period."""
+        if self.kind not in K.BUILTIN_KINDS:
+            raise NotImplementedError(f"{type(self).__name__} must implement __call__"
+                                      "(reference_m, measured_m, dt_s) -> u_V")
         self.check_dt(dt_s)
         g3, g3n, g2, g2n = self.surfaces()
         return K.controller_step(self.kind, self.cp, self.cs, g3, g3n, g2, g2n,

@@ -11,32 +11,29 @@ PNG plots in the style of the paper's Fig. 17-22, plus ``manifest.json``.
 from __future__ import annotations
 
 import csv
-import math
-from dataclasses import dataclass, field
+import re
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
 from . import __version__
-from .errors import DivergenceError, UserError
-from .metrics import DEFINITIONS, RECORD_KEYS, recording_metrics
+from .controllers.plugins import ControllerChoice, resolve_controller
+from .controllers.plugins import resolve_controllers as _resolve_controllers
+from .errors import UserError
+from .experiment import (EXTRA_KEYS, RUN_RECORD_KEYS, Run, run_case,
+                         timeseries_columns, timeseries_table)
+from .metrics import DEFINITIONS
 from .model import CYLINDERS
 from .outputs import prepare_output_dir, write_csv, write_json, write_manifest, write_text
 from .params import Params
-from .runner import run_scenario
-from .scenarios import BENCH_CASES, SCENARIOS, Scenario, is_arm_case, make_scenario
-from .simulation import Recording
+from .scenarios import BENCH_CASES, SCENARIOS
 
 __all__ = ["ALL_CASES", "resolve_cases", "resolve_controllers", "run_comparison",
-           "timeseries_columns", "PAPER_CLAIMS"]
+           "timeseries_columns", "PAPER_CLAIMS", "EXTRA_KEYS"]
 
 ALL_CASES = (*BENCH_CASES, "arc")
 CONTROLLER_ORDER = ("pid", "fuzzy-pid", "adrc", "tf-adrc")
-TS_QUANTITIES = (("ref_mm", "ref_m", 1e3), ("pos_mm", "pos_m", 1e3), ("vel_mm_s", "vel_m_s", 1e3),
-                 ("ref_vel_mm_s", "ref_vel_m_s", 1e3), ("u_V", "u_V", 1.0),
-                 ("p1_MPa", "p1_Pa", 1e-6), ("p2_MPa", "p2_Pa", 1e-6),
-                 ("force_kN", "force_N", 1e-3), ("load_kN", "load_N", 1e-3))
 
 
 def resolve_cases(text: str) -> list[str]:
@@ -49,56 +46,18 @@ def resolve_cases(text: str) -> list[str]:
     return names
 
 
-def resolve_controllers(text: str) -> list[str]:
-    from .controllers import CONTROLLERS
-    names = list(CONTROLLERS) if text == "all" else [c.strip() for c in text.split(",") if c.strip()]
-    if not names:
-        raise UserError(f"no controllers given; allowed: {', '.join(CONTROLLERS)}, all")
-    for n in names:
-        if n not in CONTROLLERS:
-            raise UserError(f"unknown controller {n!r}; allowed: {', '.join(CONTROLLERS)}, all")
-    return names
+def resolve_controllers(text: str) -> list[ControllerChoice]:
+    """``--controllers``: ``all``, built-in names and plug-in specs (PATH.py:NAME,
+    package.module:NAME), comma-separated."""
+    return _resolve_controllers(text)
 
 
-def timeseries_columns() -> list[str]:
-    return ["t_s"] + [f"{q}_{c.lower()}" for c in CYLINDERS for q, _, _ in TS_QUANTITIES]
-
-
-@dataclass
-class Run:
-    case: str
-    controller: str
-    scenarios: dict[str, Scenario] = field(default_factory=dict)   # per cylinder (bench) or "arm"
-    recordings: dict[str, Recording] = field(default_factory=dict)
-    error: str | None = None
-
-
-def _runs_for(case: str, controller: str, params: Params, seed: int, load_kg: float) -> Run:
-    dt = params.simulation.control_period_s
-    run = Run(case, controller)
-    keys = ["arm"] if is_arm_case(case) else list(CYLINDERS)
-    for key in keys:
-        run.scenarios[key] = make_scenario(case, None if key == "arm" else key, dt, seed, load_kg)
-    return run
+def _labels(controllers) -> list[str]:
+    return [resolve_controller(c).label for c in controllers]
 
 
 def _write_timeseries(path: Path, run: Run) -> Path:
-    recs = list(run.recordings.values())
-    n = max(len(r.t_s) for r in recs)
-    t = next(r.t_s for r in recs if len(r.t_s) == n)
-    cols: dict[str, np.ndarray] = {"t_s": t}
-    for c in CYLINDERS:
-        rec = next((r for r in recs if c in r.data), None)
-        for q, key, scale in TS_QUANTITIES:
-            col = np.full(n, np.nan)
-            if rec is not None:
-                v = rec.data[c][key] * scale
-                col[: len(v)] = v
-            cols[f"{q}_{c.lower()}"] = col
-    return write_csv(path, cols)
-
-
-EXTRA_KEYS = ("temperature_c", "friction", "complete")
+    return write_csv(path, timeseries_table(run))
 
 
 def run_comparison(params: Params, cases: list[str], controllers: list[str], load_kg: float,
@@ -109,37 +68,26 @@ def run_comparison(params: Params, cases: list[str], controllers: list[str], loa
     temperature changes the hydraulics (:mod:`rnmujoco.oil`). With several temperatures the time
     series get a ``-T<temperature>C`` suffix and report.md gains the robustness table; plots
     show the first temperature."""
-    from .oil import at_temperature
     out = prepare_output_dir(out)
     ts_dir = prepare_output_dir(out / "timeseries")
     temps = temperatures_c or [params.oil.temperature_c]
     runs: list[Run] = []
-    rows: list[dict] = []
+    records: list[dict] = []
     files: list[Path] = []
+    choices = [resolve_controller(c) for c in controllers]
+    controllers = [c.label for c in choices]
     for temp in temps:
-        p_t = at_temperature(params, temp)
         suffix = f"-T{temp:g}C" if len(temps) > 1 else ""
+        tick = (lambda label: progress(f"{label}{suffix}")) if progress else None
         for case in cases:
-            for ctrl in controllers:
-                run = _runs_for(case, ctrl, p_t, seed, load_kg)
-                for key, sc in run.scenarios.items():
-                    try:
-                        rec = run_scenario(sc, ctrl, p_t)
-                    except DivergenceError as exc:
-                        rec = exc.recording
-                        run.error = rec.error
-                    run.recordings[key] = rec
-                    for r in recording_metrics(rec, sc):
-                        r.update(temperature_c=temp, friction=bool(p_t.friction.enabled),
-                                 complete=rec.complete)
-                        rows.append(r)
-                    if progress:
-                        progress(f"{case} {ctrl} {key}{suffix}")
-                files.append(_write_timeseries(ts_dir / f"{case}-{ctrl}{suffix}.csv", run))
+            for choice in choices:
+                run = run_case(case, choice, params, seed, load_kg, temp, progress=tick)
+                records.extend(run.records)
+                files.append(_write_timeseries(
+                    ts_dir / f"{case}-{_file_label(choice.label)}{suffix}.csv", run))
                 if temp == temps[0]:
                     runs.append(run)
-    keys = (*RECORD_KEYS, *EXTRA_KEYS)
-    records = [{k: _clean(r.get(k)) for k in keys} for r in rows]
+    keys = RUN_RECORD_KEYS
     files.append(write_json(out / "metrics.json", records))
     files.append(write_csv(out / "metrics.csv",
                            {k: [("" if r[k] is None else r[k]) for r in records] for k in keys}))
@@ -158,12 +106,9 @@ def run_comparison(params: Params, cases: list[str], controllers: list[str], loa
     return {"records": records, "files": files, "runs": runs}
 
 
-def _clean(v):
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    if isinstance(v, (np.floating,)):
-        return None if not np.isfinite(v) else float(v)
-    return v
+def _file_label(label: str) -> str:
+    """A controller label as a file-name part (a plug-in may name itself anything)."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", label)
 
 
 # --- report ----------------------------------------------------------------------------------
@@ -374,7 +319,7 @@ def versus_table(records, other, label_other: str) -> list[str]:
     rows = [r for r in rows if any(x["case"] == r[0] for x in records)
             and any(x["case"] == r[0] for x in other)]
     ctrls = [c for c in CONTROLLER_ORDER if any(x["controller"] == c for x in records)]
-    lines = [f"| metric | " + " | ".join(f"{c}: this run / {label_other}" for c in ctrls) + " |",
+    lines = ["| metric | " + " | ".join(f"{c}: this run / {label_other}" for c in ctrls) + " |",
              "|" + "---|" * (1 + len(ctrls))]
     for case, key, label in rows:
         cells = [f"{_fmt(_mean_metric(records, case, c, key))} / "

@@ -1,0 +1,105 @@
+"""The public Python API: the same numbers as the command line, the same errors, a wheel that
+finds its models."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import rnmujoco
+from rnmujoco.cli import main
+from rnmujoco.experiment import RUN_RECORD_KEYS, timeseries_columns
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_the_top_level_names():
+    assert {"simulate", "compare", "load_params", "Result", "UserError"} <= set(rnmujoco.__all__)
+    assert issubclass(rnmujoco.UserError, ValueError)
+
+
+def test_overrides_are_validated_like_the_file_and_change_the_hash():
+    base = rnmujoco.load_params()
+    p = rnmujoco.load_params(controllers={"pid": {"kp": 50}}, oil={"temperature_c": 70})
+    assert p.controller("pid").kp == 50 and p.oil.temperature_c == 70
+    assert p.sha256 != base.sha256
+    assert rnmujoco.load_params(**{"controllers.pid.kp": 50}).controller("pid").kp == 50
+    with pytest.raises(rnmujoco.ParameterError,
+                       match=r"unknown key controllers\.pid\.kpp; allowed: kp, ki, kd"):
+        rnmujoco.load_params(controllers={"pid": {"kpp": 1}})
+    with pytest.raises(rnmujoco.ParameterError, match="unknown key controllers.pid.kpp"):
+        base.replace("controllers.pid", kpp=1)
+    with pytest.raises(rnmujoco.ParameterError, match="arm.clamp_head_load_kg = -5 is out of"):
+        rnmujoco.load_params(arm={"clamp_head_load_kg": -5})
+
+
+def test_a_file_and_overrides_combine_with_the_file_checked_first(tmp_path):
+    f = tmp_path / "p.toml"
+    f.write_text("[controllers.pid]\nkp = 40\n")
+    p = rnmujoco.load_params(f, controllers={"pid": {"ki": 7}})
+    assert (p.controller("pid").kp, p.controller("pid").ki) == (40, 7)
+    f.write_text("[controllers.pid]\nkpp = 40\n")
+    with pytest.raises(rnmujoco.ParameterError, match="line 2: unknown key"):
+        rnmujoco.load_params(f, controllers={"pid": {"ki": 7}})
+
+
+def test_simulate_gives_the_numbers_of_the_command_line(tmp_path):
+    out = tmp_path / "cmp"
+    assert main(["compare", "--case", "square", "--controllers", "pid", "--no-plots",
+                 "--out", str(out)]) == 0
+    cli = json.loads((out / "metrics.json").read_text())
+    res = rnmujoco.simulate("square", "pid")
+    assert res.complete and list(res.metrics.columns) == list(RUN_RECORD_KEYS)
+    assert _records(res.metrics) == cli
+    assert list(res.timeseries.columns) == timeseries_columns()
+    ts = np.genfromtxt(out / "timeseries" / "square-pid.csv", delimiter=",", names=True)
+    assert np.allclose(ts["pos_mm_ac"], res.timeseries["pos_mm_ac"], rtol=0, atol=1e-6)
+    assert _records(rnmujoco.compare("square", "pid")) == cli
+
+
+def _records(df):
+    """DataFrame rows as metrics.json holds them (missing values as None)."""
+    return [{k: (None if isinstance(v, float) and v != v else v) for k, v in r.items()}
+            for r in df.astype(object).to_dict(orient="records")]
+
+
+def test_bad_arguments_raise_the_message_the_cli_prints(tmp_path, capsys):
+    with pytest.raises(rnmujoco.UserError) as exc:
+        rnmujoco.simulate("arc", "pidd")
+    rc = main(["compare", "--case", "arc", "--controllers", "pidd", "--out", str(tmp_path)])
+    assert rc == 2 and str(exc.value) in capsys.readouterr().err
+    for kwargs, msg in [(dict(load_kg=-5), "load_kg = -5 is not allowed"),
+                        (dict(case="square", load_kg=300), "does not apply to the bench case"),
+                        (dict(case="sqare"), "unknown case 'sqare'"),
+                        (dict(temperature_c=400), "oil temperature 400 degC is not allowed"),
+                        (dict(seed=-1), "seed = -1 is not allowed"),
+                        (dict(params=3), "params 3 is not allowed")]:
+        with pytest.raises(rnmujoco.UserError, match=msg):
+            rnmujoco.simulate(**kwargs)
+
+
+@pytest.mark.skipif(os.environ.get("RNMUJOCO_SKIP_WHEEL") == "1", reason="RNMUJOCO_SKIP_WHEEL=1")
+def test_an_installed_wheel_finds_its_models_and_runs(tmp_path):
+    """pip install of the wheel (not the editable checkout): the MJCF files are package data."""
+    wheels = tmp_path / "wheels"
+    r = subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "-w",
+                        str(wheels), str(ROOT)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+    (wheel,) = wheels.glob("rnmujoco-*.whl")
+    site = tmp_path / "site"
+    r = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps",
+                        "--target", str(site), str(wheel)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+    code = ("import rnmujoco, rnmujoco.model as m; "
+            "assert m.ARM_XML.is_file() and m.BENCH_XML.is_file(); "
+            f"assert str(m.ARM_XML).startswith({str(site)!r}), m.ARM_XML; "
+            "r = rnmujoco.simulate('square', 'pid'); assert r.complete; print('ok')")
+    env = {**os.environ, "PYTHONPATH": str(site)}
+    env.pop("RNMUJOCO_MODELS", None)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                       cwd=tmp_path)
+    assert r.returncode == 0 and "ok" in r.stdout, r.stderr[-2000:]

@@ -1,0 +1,195 @@
+"""Bring your own controller: the protocol, plug-ins in every command, failures named."""
+
+import json
+import math
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+import rnmujoco
+from rnmujoco.cli import main
+from rnmujoco.controllers import Controller
+from rnmujoco.experiment import case_scenarios
+from rnmujoco.runner import run_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+SLIDING = f"{ROOT / 'examples' / 'sliding_mode.py'}:SlidingMode"
+PYPID = f"{ROOT / 'examples' / 'sliding_mode.py'}:PythonPID"
+
+
+def _plugin(tmp_path, body, name="ctl.py"):
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(body))
+    return path
+
+
+def test_a_python_pid_on_the_protocol_tracks_like_the_compiled_pid(params):
+    """Same law, same ticks: the Python PID and the built-in one agree to 1e-4 (they differ
+    only in floating-point order and the built-in's freeze of the integral at saturation,
+    which the arc never reaches)."""
+    sc = case_scenarios("arc", params)["arm"]
+    built_in = run_scenario(sc, "pid", params, record_terms=False)
+    python = run_scenario(sc, PYPID, params, record_terms=False)
+    assert python.complete and python.info["controller"] == "python-pid"
+    for c in ("AC", "DE"):
+        a, b = built_in.data[c]["pos_m"], python.data[c]["pos_m"]
+        e_a = math.sqrt(((built_in.data[c]["ref_m"] - a) ** 2).mean())
+        e_b = math.sqrt(((python.data[c]["ref_m"] - b) ** 2).mean())
+        assert abs(e_a - e_b) / e_a < 1e-4
+        assert abs(built_in.data[c]["u_V"] - python.data[c]["u_V"]).max() < 1e-3
+
+
+def test_a_subclass_of_the_controller_base_runs_through_its_own_call(params):
+    """The base class no longer routes unknown controllers into the PID kernel."""
+    calls = []
+
+    class P(Controller):
+        name = "p-only"
+
+        def __init__(self, cylinder, params):
+            super().__init__(params.hydraulics.transducer_gain_V_m, 333.333)
+
+        def reset(self, measured_m=0.0):
+            calls.append(("reset", measured_m))
+
+        def __call__(self, reference_m, measured_m, dt_s):
+            calls.append("call")
+            return 50.0 * self.kf * (reference_m - measured_m)
+
+    sc = case_scenarios("square", params)["AC"]
+    rec = run_scenario(sc, P, params, record_terms=False)
+    assert rec.complete and calls[0][0] == "reset"
+    assert calls.count("call") == len(sc.t_s)
+    err = abs(rec.data["AC"]["ref_m"][-1] - rec.data["AC"]["pos_m"][-1])
+    assert err < 2e-3        # a proportional controller holds the square's last level
+
+
+def _fail_raise():
+    raise ZeroDivisionError("boom")
+
+
+@pytest.mark.parametrize("fail, needle", [
+    (_fail_raise, "raised ZeroDivisionError at t = 0.2500 s: boom"),
+    (lambda: float("nan"), "returned a non-finite command u = nan V at t = 0.2500 s"),
+])
+def test_a_failing_controller_marks_its_run_incomplete_and_names_it(fail, needle):
+    class Bad:
+        name = "bad"
+
+        def __init__(self, cylinder, params):
+            self.n = 0
+
+        def reset(self, measured_m):
+            pass
+
+        def __call__(self, reference_m, measured_m, dt_s):
+            self.n += 1
+            return fail() if self.n > 250 else 0.0
+
+    res = rnmujoco.simulate("arc", Bad, load_kg=500)
+    assert not res.complete
+    assert "controller 'bad' (cylinder AC)" in res.error and needle in res.error
+    assert len(res.timeseries) == 250 and res.metrics["complete"].eq(False).all()
+
+
+def test_compare_with_a_failing_plugin_exits_3_and_the_other_runs_go_on(tmp_path, capsys):
+    path = _plugin(tmp_path, """
+        class Boom:
+            def __init__(self, cylinder, params):
+                pass
+            def reset(self, measured_m):
+                pass
+            def __call__(self, reference_m, measured_m, dt_s):
+                raise RuntimeError("sensor lost")
+    """)
+    out = tmp_path / "cmp"
+    rc = main(["compare", "--case", "square", "--controllers", f"pid,{path}:Boom",
+               "--no-plots", "--out", str(out)])
+    assert rc == 3
+    records = json.loads((out / "metrics.json").read_text())
+    assert {r["controller"] for r in records} == {"pid", "Boom"}
+    assert all(r["complete"] for r in records if r["controller"] == "pid")
+    assert not any(r["complete"] for r in records if r["controller"] == "Boom")
+    report = (out / "report.md").read_text()
+    assert "controller 'Boom' (cylinder AC) raised RuntimeError at t = 0.0000 s" in report
+
+
+@pytest.mark.parametrize("spec, msg", [
+    ("nowhere.py:X", "file nowhere.py not found"),
+    ("{ex}:Missing", "has no 'Missing'"),
+    ("no_such_module_xyz:Thing", "cannot import module 'no_such_module_xyz'"),
+    ("sliding", "unknown controller 'sliding'"),
+    ("{junk}:make", "its factory returned 42"),
+])
+def test_bad_plugins_are_one_line_errors(spec, msg, tmp_path, capsys):
+    junk = _plugin(tmp_path, "def make(cylinder, params):\n    return 42\n", "junk.py")
+    spec = spec.format(ex=ROOT / "examples" / "sliding_mode.py", junk=junk)
+    rc = main(["compare", "--case", "square", "--controllers", spec, "--no-plots",
+               "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert rc == 2 and msg in err and err.count("\n") == 1
+
+
+def test_a_plugin_in_a_sweep_runs_the_same_locally_and_on_dask_workers(params, tmp_path):
+    from dask.distributed import LocalCluster
+
+    from rnmujoco import sweep as S
+    specs = S.sweep_specs("square", ["pid", SLIDING], [None], [40.0], 1, True)
+    assert [s.controller for s in specs] == ["pid", "sliding-mode"]
+    local = S.run_sweep(params, specs, tmp_path / "local", make_plots=False)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                      dashboard_address=None, env=dict(S.PINNED_ENV)) as cluster:
+        dask = S.run_sweep(params, specs, tmp_path / "dask", scheduler=cluster.scheduler_address,
+                           make_plots=False)
+    assert local["failed"] == dask["failed"] == 0
+    strip = lambda rs: [{k: v for k, v in r.items() if k != "wall_s"} for r in rs]  # noqa: E731
+    assert strip(local["results"]) == strip(dask["results"])
+    sm = [r for r in local["results"] if r["controller"] == "sliding-mode"][0]
+    assert sm["plugin"] == SLIDING and len(sm["records"]) == 4
+
+
+def test_tune_a_plugin_over_its_declared_search_space(params, tmp_path):
+    from rnmujoco.tuning import params_to_toml, tune
+    res = tune(params, SLIDING, budget=10, case="square", seed=0, workers=1)
+    assert set(res.values) == {"lam_1_s", "kp_V_per_V", "ks_V", "phi_V"}
+    assert res.evaluations == 10 and res.best_cost <= res.start_cost
+    toml = tmp_path / "sm.toml"
+    toml.write_text(params_to_toml(res))
+    assert "[plugins.sliding-mode]" in toml.read_text()
+    back = rnmujoco.load_params(toml)
+    assert back.plugin("sliding-mode")["lam_1_s"] == pytest.approx(res.values["lam_1_s"])
+    # the tuned file reproduces the tuned cost
+    from rnmujoco.tuning import cost
+    assert cost(back, SLIDING, "square") == pytest.approx(res.best_cost, rel=1e-12)
+
+
+def test_tune_refuses_a_plugin_without_a_search_space(tmp_path, capsys):
+    rc = main(["tune", "--controller", PYPID, "--case", "square", "--budget", "10",
+               "--out", str(tmp_path / "t.toml")])
+    assert rc == 2 and "declares no search_space" in capsys.readouterr().err
+
+
+def test_a_plugin_in_the_demo(tmp_path):
+    out = tmp_path / "d.mp4"
+    r = subprocess.run([sys.executable, "-m", "rnmujoco.cli", "demo", "--controllers",
+                        f"pid,{SLIDING}", "--duration", "0.3", "--fps", "10", "--width", "96",
+                        "--height", "64", "--out", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    meta = json.loads(out.with_suffix(".json").read_text())
+    assert meta["controllers"] == ["pid", "sliding-mode"] and out.stat().st_size > 0
+
+
+def test_plugin_parameters_are_checked_against_its_declared_keys(tmp_path):
+    toml = tmp_path / "p.toml"
+    toml.write_text("[plugins.sliding-mode]\nlam_1_s = 5\nlamda = 3\n")
+    params = rnmujoco.load_params(toml)
+    with pytest.raises(rnmujoco.UserError, match="unknown key plugins.sliding-mode.lamda; "
+                                                 "allowed: lam_1_s"):
+        rnmujoco.simulate("square", SLIDING, params=params)
+    bad = tmp_path / "q.toml"
+    bad.write_text("[plugins.x]\nk = nan\n")
+    with pytest.raises(rnmujoco.ParameterError, match="plugins.x.k = nan is not allowed"):
+        rnmujoco.load_params(bad)
