@@ -27,13 +27,13 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from rnmujoco import fuzzy  # noqa: E402
-from rnmujoco.controllers import CONTROLLERS, make_controller  # noqa: E402
+from rnmujoco.control import fuzzy  # noqa: E402
+from rnmujoco.control.controllers import CONTROLLERS, make_controller  # noqa: E402
 from rnmujoco.params import default_params  # noqa: E402
-from rnmujoco.plant import ArmPlant  # noqa: E402
-from rnmujoco.runner import make_loop, run_scenario  # noqa: E402
-from rnmujoco.simulation import run_loop  # noqa: E402
-from rnmujoco.scenarios import make_scenario  # noqa: E402
+from rnmujoco.physics.plant import ArmPlant  # noqa: E402
+from rnmujoco.simulation.runner import make_loop, run_scenario  # noqa: E402
+from rnmujoco.simulation.loop import run_loop  # noqa: E402
+from rnmujoco.simulation.scenarios import make_scenario  # noqa: E402
 
 
 def cpu_model() -> str:
@@ -58,7 +58,7 @@ def fuzzy_inference_costs() -> None:
     from numba import njit
     from skfuzzy import control as ctrl
 
-    from rnmujoco.kernels import pid_fuzzy, tf_fuzzy
+    from rnmujoco.control.fuzzy import pid_fuzzy, tf_fuzzy
 
     @njit
     def tf_loop(system, n):
@@ -180,7 +180,7 @@ def batched_sweep(params, nsim: int, duration_s: float) -> None:
 
     import mujoco.batch
 
-    from rnmujoco.batch import BatchedLoop
+    from rnmujoco.simulation.batch import BatchedLoop
     n = int(round(duration_s / params.simulation.control_period_s)) + 1
     scs = []
     for kg in np.linspace(0.0, 1000.0, nsim):

@@ -19,12 +19,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from test_plant_physics import _open_loop_arm, _open_loop_bench, _steady_velocity  # noqa: E402
 
-from rnmujoco import verification as V  # noqa: E402
-from rnmujoco.hydraulics import (leakage_coefficient_m3_s_Pa, natural_frequency_rad_s,  # noqa: E402
+from rnmujoco.analysis import verification as V  # noqa: E402
+from rnmujoco.physics.hydraulics import (leakage_coefficient_m3_s_Pa, natural_frequency_rad_s,  # noqa: E402
                                  paper_natural_frequency_rad_s, valve_underlap_mA)
-from rnmujoco.oil import at_temperature  # noqa: E402
+from rnmujoco.physics.oil import at_temperature  # noqa: E402
 from rnmujoco.params import default_params  # noqa: E402
-from rnmujoco.plant import BenchPlant  # noqa: E402
+from rnmujoco.physics.plant import BenchPlant  # noqa: E402
 
 
 def main() -> None:
@@ -107,8 +107,8 @@ def main() -> None:
 
 def min_pressures(p) -> None:
     """Lowest chamber pressure on the default arc with every controller (tuned defaults)."""
-    from rnmujoco.runner import run_scenario
-    from rnmujoco.scenarios import make_scenario
+    from rnmujoco.simulation.runner import run_scenario
+    from rnmujoco.simulation.scenarios import make_scenario
     h = p.hydraulics
     print(f"lowest chamber pressure on the default arc ({p.arm.clamp_head_load_kg:g} kg); "
           f"return line {h.tank_pressure_Pa / 1e6:g} MPa, cavitation floor 0 MPa:")

@@ -12,7 +12,7 @@ import pytest
 
 import rnmujoco
 from rnmujoco.cli import main
-from rnmujoco.experiment import RUN_RECORD_KEYS, timeseries_columns
+from rnmujoco.experiments.cases import RUN_RECORD_KEYS, timeseries_columns
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -94,7 +94,7 @@ def test_an_installed_wheel_finds_its_models_and_runs(tmp_path):
     r = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps",
                         "--target", str(site), str(wheel)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-2000:]
-    code = ("import rnmujoco, rnmujoco.model as m; "
+    code = ("import rnmujoco, rnmujoco.physics.model as m; "
             "assert m.ARM_XML.is_file() and m.BENCH_XML.is_file(); "
             f"assert str(m.ARM_XML).startswith({str(site)!r}), m.ARM_XML; "
             "r = rnmujoco.simulate('square', 'pid'); assert r.complete; print('ok')")

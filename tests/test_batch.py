@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from rnmujoco import kernels as K
-from rnmujoco.batch import BatchedLoop, run_batch
+from rnmujoco.physics.hydraulics import S_P2
+from rnmujoco.simulation.batch import BatchedLoop, run_batch
 from rnmujoco.errors import DivergenceError
-from rnmujoco.runner import make_loop, run_scenario
-from rnmujoco.scenarios import make_scenario
+from rnmujoco.simulation.runner import make_loop, run_scenario
+from rnmujoco.simulation.scenarios import make_scenario
 
 
 def _assert_same(serial, batched):
@@ -47,7 +47,7 @@ def test_a_diverging_simulation_stops_alone(params):
     scenarios = [make_scenario("arc", None, 1e-3, 0, kg) for kg in (0.0, 500.0)]
     loops = [make_loop(sc, "pid", params) for sc in scenarios]
     batch = BatchedLoop(loops)
-    batch.hs[0, 1, K.S_P2] = np.nan           # simulation 0's DE chamber "boils" at the start
+    batch.hs[0, 1, S_P2] = np.nan           # simulation 0's DE chamber "boils" at the start
     first, second = batch.run()
     assert isinstance(first, DivergenceError)
     assert first.cylinder == "DE" and "t = 0.0010 s" in str(first)

@@ -8,11 +8,11 @@ import sys
 import numpy as np
 import pytest
 
-from rnmujoco.comparison import EXTRA_KEYS, timeseries_columns
-from rnmujoco.metrics import RECORD_KEYS
-from rnmujoco.plant import ArmPlant
-from rnmujoco.runner import run_scenario
-from rnmujoco.scenarios import make_scenario, random_load_history
+from rnmujoco.experiments.comparison import EXTRA_KEYS, timeseries_columns
+from rnmujoco.analysis.metrics import RECORD_KEYS
+from rnmujoco.physics.plant import ArmPlant
+from rnmujoco.simulation.runner import run_scenario
+from rnmujoco.simulation.scenarios import make_scenario, random_load_history
 
 CASES = ("square", "sine-load", "const-load-sine", "random-load", "arc")
 CONTROLLERS = ("pid", "fuzzy-pid", "adrc", "tf-adrc")
@@ -87,7 +87,7 @@ def test_random_load_depends_only_on_its_seed():
 def arm_capacity_kg(params):
     """Largest clamp-head load (kg) whose static holding forces along the arc stay within
     the cylinders' supply-pressure limits: Ps A1 pushing, Ps A2 pulling."""
-    from rnmujoco.trajectory import plan_arc
+    from rnmujoco.control.trajectory import plan_arc
     plan = plan_arc()
     h = params.hydraulics
     worst = []
@@ -118,7 +118,7 @@ def _arc_then_hold(params, controller, load_kg, hold_s=3.0):
     """The arc case followed by holding its final reference for ``hold_s`` (arm at rest)."""
     import dataclasses
 
-    from rnmujoco.runner import make_loop
+    from rnmujoco.simulation.runner import make_loop
     sc = make_scenario("arc", None, 1e-3, 0, load_kg)
     n = int(hold_s / 1e-3)
     ext = {c: np.concatenate([sc.reference_m[c], np.full(n, sc.reference_m[c][-1])])
@@ -179,9 +179,9 @@ def test_clamp_head_force_acts_like_the_weight_it_stands_for(params):
     F = 2 kN down, the rods push what MuJoCo's statics needs for a load F/g heavier."""
     import dataclasses
 
-    from rnmujoco.plant import ArmPlant
-    from rnmujoco.runner import make_loop
-    from rnmujoco.simulation import run_loop
+    from rnmujoco.physics.plant import ArmPlant
+    from rnmujoco.simulation.runner import make_loop
+    from rnmujoco.simulation.loop import run_loop
     sc = make_scenario("arc-random-load", None, 1e-3, 0, 500.0)
     n = 4000
     hold = {c: np.full(n, sc.reference_m[c][0]) for c in sc.cylinders}

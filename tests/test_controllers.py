@@ -6,13 +6,13 @@ import math
 import numpy as np
 import pytest
 
-from rnmujoco import fuzzy
-from rnmujoco.controllers import CONTROLLERS, make_controller
-from rnmujoco.controllers.adrc import (ExtendedStateObserver, TrackingDifferentiator, eso_gains,
+from rnmujoco.control import fuzzy
+from rnmujoco.control.controllers import CONTROLLERS, make_controller
+from rnmujoco.control.controllers.adrc import (ExtendedStateObserver, TrackingDifferentiator, eso_gains,
                                        fhan)
 from rnmujoco.errors import ParameterError
-from rnmujoco.plant import BenchPlant
-from rnmujoco.simulation import simulate
+from rnmujoco.physics.plant import BenchPlant
+from rnmujoco.simulation.loop import simulate
 
 
 # --- tracking differentiator ----------------------------------------------------------------
@@ -199,8 +199,8 @@ def _bench_step(params, name, cylinder="AC", seconds=8.0):
 
 def _arm_step(params, name, step_m=0.02, seconds=20.0, load_kg=500.0):
     """Both rods step by ``step_m`` from the arc's middle pose, held for ``seconds``."""
-    from rnmujoco.plant import ArmPlant
-    from rnmujoco.trajectory import plan_arc
+    from rnmujoco.physics.plant import ArmPlant
+    from rnmujoco.control.trajectory import plan_arc
     plan = plan_arc(round_trip=True)
     y0 = {c: float(plan.rod_m(c, np.array([5.0]))[0]) for c in ("AC", "DE")}
     plant = ArmPlant(params, load_kg)
@@ -259,9 +259,9 @@ def test_start_limiter_keeps_u_under_the_ramped_limit(params, name):
     (0.09 / 0.13 V per period), and with the fix ADRC rings (docs/results.md), so what is
     tested is the mechanism: while ramping, |u| stays under the ramped limit, and the fix
     changes the run."""
-    from rnmujoco.metrics import tracking_metrics
-    from rnmujoco.runner import make_loop
-    from rnmujoco.scenarios import make_scenario
+    from rnmujoco.analysis.metrics import tracking_metrics
+    from rnmujoco.simulation.runner import make_loop
+    from rnmujoco.simulation.scenarios import make_scenario
     sc = make_scenario("arc", None, 1e-3, 0, params.arm.clamp_head_load_kg)
     jumps = []
     for p in (params, params.replace(f"controllers.{name}", start_ramp_s=1.0,
@@ -312,13 +312,13 @@ def test_tf_schedule_compensation_is_continuous_bounded_and_reduces_the_error(pa
     from rnmujoco import kernels as K
     c = make_controller("tf-adrc", params)
     k = params.controller("tf-adrc").schedule_gain
-    l1 = c.cp[K.C_L1]
+    l1 = c.cp[C_L1]
     for e1 in (-2.0, -0.01, 0.0, 0.01, 2.0):
         c.reset(0.1)
-        c.cs[K.A_V1] = c.cs[K.A_Z1] + e1       # an observer error e1 [V]
+        c.cs[A_V1] = c.cs[A_Z1] + e1       # an observer error e1 [V]
         c(0.1 + e1 / 200.0, 0.1, 1e-3)
         du = c.terms["du"]
-        e = c.cs[K.A_E1]
+        e = c.cs[A_E1]
         assert du * e >= 0                      # pushes toward the reference
         assert abs(du) <= k * l1 * abs(e) + 1e-12   # bounded: at most k lambda1 |e1|
     assert abs(c.terms["du"]) > 0
@@ -329,4 +329,4 @@ def test_tf_paper_relay_variant_stays_reachable(params):
     c = make_controller("tf-adrc", p)
     c.reset(0.1)
     c(0.12, 0.1, 1e-3)
-    assert c.cp[__import__("rnmujoco.kernels", fromlist=["x"]).C_FMODE] == 1.0
+    assert c.cp[__import__("rnmujoco.control.controllers.layout", fromlist=["x"]).C_FMODE] == 1.0

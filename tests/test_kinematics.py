@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from rnmujoco.errors import StrokeError, WorkspaceError
-from rnmujoco.kinematics import kinematics
-from rnmujoco.model import ARM_XML, arm_geometry
+from rnmujoco.physics.kinematics import kinematics
+from rnmujoco.physics.model import ARM_XML, arm_geometry
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from rnmujoco.metrics import RECORD_KEYS, step_metrics, tracking_metrics
+from rnmujoco.analysis.metrics import RECORD_KEYS, step_metrics, tracking_metrics
 
 DT = 1e-3
 
@@ -65,7 +65,7 @@ def test_tracking_metrics_and_fixed_keys():
 
 
 def test_oscillation_metric_is_the_rms_of_the_high_passed_velocity_error():
-    from rnmujoco.metrics import oscillation_rms
+    from rnmujoco.analysis.metrics import oscillation_rms
     t = np.arange(0, 20, DT)
     v_ref = 0.05 * np.sin(2 * np.pi * 0.05 * t)            # the slow planned motion
     ring = 0.004 * np.sin(2 * np.pi * 2.5 * t)             # a 2.5 Hz, 4 mm/s limit cycle
@@ -76,7 +76,7 @@ def test_oscillation_metric_is_the_rms_of_the_high_passed_velocity_error():
 
 
 def test_saturation_percentage_counts_samples_at_the_limit():
-    from rnmujoco.metrics import saturation_pct
+    from rnmujoco.analysis.metrics import saturation_pct
     u = np.array([0.0, 100.0, 333.333, -333.333, 333.0, -200.0, 10.0, 333.2])
     assert saturation_pct(u, 333.333) == pytest.approx(100 * 4 / 8)
     assert math.isnan(saturation_pct(u, None))

@@ -8,8 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from rnmujoco import oil
-from rnmujoco.plant import BenchPlant
+from rnmujoco.physics import oil
+from rnmujoco.physics.plant import BenchPlant
 
 
 def test_viscosity_follows_the_grade_data_and_astm_d341(params):

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from rnmujoco import verification as V
+from rnmujoco.analysis import verification as V
 from rnmujoco.errors import ParameterError
-from rnmujoco.hydraulics import leakage_coefficient_m3_s_Pa, valve_underlap_mA
-from rnmujoco.oil import at_temperature
+from rnmujoco.physics.hydraulics import leakage_coefficient_m3_s_Pa, valve_underlap_mA
+from rnmujoco.physics.oil import at_temperature
 from rnmujoco.params import load_params
 
 
@@ -25,7 +25,7 @@ def test_default_leak_is_a_physical_piston_leak(params):
 def test_valve_underlap_passes_the_datasheet_null_leakage(params):
     """Ports A and B blocked, spool at null, supply at the datasheet's pressure drop: the
     simulated P -> T flow is the stated null leakage."""
-    from rnmujoco.hydraulics import HydraulicCylinder
+    from rnmujoco.physics.hydraulics import HydraulicCylinder
     h = params.hydraulics
     p = params.replace("hydraulics", supply_pressure_Pa=h.valve_null_leakage_dp_Pa,
                        tank_pressure_Pa=0.0, relief_pressure_Pa=1.2 * h.valve_null_leakage_dp_Pa,
@@ -81,8 +81,8 @@ def test_static_holding_at_the_planned_pose_is_inverse_dynamics(params, load_kg,
 
 
 def test_a_bench_case_loaded_at_t0_starts_without_a_kick(params):
-    from rnmujoco.runner import run_scenario
-    from rnmujoco.scenarios import make_scenario
+    from rnmujoco.simulation.runner import run_scenario
+    from rnmujoco.simulation.scenarios import make_scenario
     sc = make_scenario("const-load-sine", "AC", 1e-3)
     rec = run_scenario(sc, "pid", params)
     d = rec.data["AC"]
@@ -96,8 +96,8 @@ def test_a_bench_case_loaded_at_t0_starts_without_a_kick(params):
 
 
 def test_paper_mode_keeps_pressures_in_range_although_it_can_leak_uphill(params):
-    from rnmujoco.runner import run_scenario
-    from rnmujoco.scenarios import make_scenario
+    from rnmujoco.simulation.runner import run_scenario
+    from rnmujoco.simulation.scenarios import make_scenario
     p = load_params("params/paper.toml")
     assert p.hydraulics.leakage_model == "paper"
     rec = run_scenario(make_scenario("square", "DE", 1e-3), "pid", p)

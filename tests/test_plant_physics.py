@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from scipy.optimize import fsolve
 
-from rnmujoco.hydraulics import natural_frequency_rad_s, paper_natural_frequency_rad_s
-from rnmujoco.plant import ArmPlant, BenchPlant
+from rnmujoco.physics.hydraulics import natural_frequency_rad_s, paper_natural_frequency_rad_s
+from rnmujoco.physics.plant import ArmPlant, BenchPlant
 
 
 def _steady_velocity(h, by, i_mA):
@@ -154,14 +154,14 @@ def test_halving_the_time_step_changes_a_2s_arm_response_by_under_half_percent(p
 @pytest.mark.parametrize("rods", [(0.20, 0.36), (0.13, 0.20), (0.08, 0.07)])
 def test_static_holding_force_equals_inverse_dynamics(params, load_kg, rods):
     """Dry friction off (stiction would carry part of the load)."""
-    from rnmujoco.verification import static_holding, without_dry_friction
+    from rnmujoco.analysis.verification import static_holding, without_dry_friction
     err, got, need = static_holding(without_dry_friction(params), load_kg, rods)
     assert np.max(np.abs(err)) < 1e-4
     np.testing.assert_allclose(got, need, rtol=0.01)
 
 
 def test_holding_pressure_rises_with_load_as_statics_predicts(params):
-    from rnmujoco.verification import static_holding, without_dry_friction
+    from rnmujoco.analysis.verification import static_holding, without_dry_friction
     forces = [static_holding(without_dry_friction(params), load, (0.13, 0.20), 10.0)[1][0]
               for load in (0.0, 500.0, 1000.0)]
     assert forces[0] < forces[1] < forces[2]
@@ -179,7 +179,7 @@ def test_rod_driven_into_end_stop_stops_there(params):
     cyl = plant.hydraulics["AC"]
     # at the stop the valve feeds only the piston leakage: P -> 1 -> 2 -> T in series, so the
     # same (net) flow passes the inlet lands, the piston and the outlet lands
-    from rnmujoco.hydraulics import leakage_coefficient_m3_s_Pa
+    from rnmujoco.physics.hydraulics import leakage_coefficient_m3_s_Pa
     h = params.hydraulics
     assert h.tank_pressure_Pa <= cyl.p2_Pa < cyl.p1_Pa <= h.supply_pressure_Pa
     leak = leakage_coefficient_m3_s_Pa(h) * (cyl.p1_Pa - cyl.p2_Pa)
@@ -212,7 +212,7 @@ def test_arm_random_valve_commands_raise_no_mujoco_warning(params):
 def test_recorded_arm_load_at_rest_is_mujoco_inverse_dynamics(params, load_kg):
     """The closed loop records the arm's load on each rod from qfrc_bias and the sparse
     actuator moments (compiled); at rest that must be what mj_inverse needs to hold the pose."""
-    from rnmujoco.plant import ArmPlant
+    from rnmujoco.physics.plant import ArmPlant
     plant = ArmPlant(params, load_kg)
     np.testing.assert_allclose(plant.gravity_load_forces(), plant.static_cylinder_forces(),
                                rtol=1e-9)

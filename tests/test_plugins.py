@@ -11,9 +11,9 @@ import pytest
 
 import rnmujoco
 from rnmujoco.cli import main
-from rnmujoco.controllers import Controller
-from rnmujoco.experiment import case_scenarios
-from rnmujoco.runner import run_scenario
+from rnmujoco.control.controllers import Controller
+from rnmujoco.experiments.cases import case_scenarios
+from rnmujoco.simulation.runner import run_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SLIDING = f"{ROOT / 'examples' / 'sliding_mode.py'}:SlidingMode"
@@ -136,7 +136,7 @@ def test_bad_plugins_are_one_line_errors(spec, msg, tmp_path, capsys):
 def test_a_plugin_in_a_sweep_runs_the_same_locally_and_on_dask_workers(params, tmp_path):
     from dask.distributed import LocalCluster
 
-    from rnmujoco import sweep as S
+    from rnmujoco.experiments import sweep as S
     specs = S.sweep_specs("square", ["pid", SLIDING], [None], [40.0], 1, True)
     assert [s.controller for s in specs] == ["pid", "sliding-mode"]
     local = S.run_sweep(params, specs, tmp_path / "local", make_plots=False)
@@ -152,7 +152,7 @@ def test_a_plugin_in_a_sweep_runs_the_same_locally_and_on_dask_workers(params, t
 
 
 def test_tune_a_plugin_over_its_declared_search_space(params, tmp_path):
-    from rnmujoco.tuning import params_to_toml, tune
+    from rnmujoco.experiments.tuning import params_to_toml, tune
     res = tune(params, SLIDING, budget=10, case="square", seed=0, workers=1)
     assert set(res.values) == {"lam_1_s", "kp_V_per_V", "ks_V", "phi_V"}
     assert res.evaluations == 10 and res.best_cost <= res.start_cost
@@ -162,7 +162,7 @@ def test_tune_a_plugin_over_its_declared_search_space(params, tmp_path):
     back = rnmujoco.load_params(toml)
     assert back.plugin("sliding-mode")["lam_1_s"] == pytest.approx(res.values["lam_1_s"])
     # the tuned file reproduces the tuned cost
-    from rnmujoco.tuning import cost
+    from rnmujoco.experiments.tuning import cost
     assert cost(back, SLIDING, "square") == pytest.approx(res.best_cost, rel=1e-12)
 
 

@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 
 from rnmujoco import cli
 from rnmujoco.errors import DivergenceError
-from rnmujoco.model import ARM_XML, BENCH_XML
+from rnmujoco.physics.model import ARM_XML, BENCH_XML
 from rnmujoco.params import SECTIONS
 
 KEYS = [(sec, f.name) for sec, cls in SECTIONS.items() for f in cls.__dataclass_fields__.values()]
@@ -97,7 +97,7 @@ def test_hostile_plan_command_lines(tmp_path, argv):
 
 
 def test_divergence_stops_names_where_and_keeps_the_partial_record(tmp_path, monkeypatch):
-    from rnmujoco import simulation
+    from rnmujoco.simulation import loop as simulation
     real = simulation.ClosedLoop.advance
 
     def faulty(self, ticks):
@@ -121,7 +121,7 @@ def test_divergence_stops_names_where_and_keeps_the_partial_record(tmp_path, mon
 
 
 def test_divergence_error_names_time_cylinder_and_quantity(params):
-    from rnmujoco.plant import BenchPlant
+    from rnmujoco.physics.plant import BenchPlant
     plant = BenchPlant(params, "AC")
     plant.reset(0.1)
     plant.hydraulics["AC"].p2_Pa = 40e6
@@ -198,7 +198,7 @@ def test_smoke_random_valve_commands_no_warnings_and_energy_closes(params, kind)
     (MuJoCo) + head-pin damping loss, within 3 % of the energy turnover. Both residuals are the
     first-order time-discretisation error (they halve with the time step). Seal friction off:
     its dissipation is not in the mechanical account."""
-    from rnmujoco.plant import ArmPlant, BenchPlant
+    from rnmujoco.physics.plant import ArmPlant, BenchPlant
     params = params.replace("friction", enabled=0)
     plant = ArmPlant(params) if kind == "arm" else BenchPlant(params, kind[-2:])
     if kind != "arm":

@@ -4,7 +4,7 @@ import csv
 
 import pytest
 
-from rnmujoco import sweep as S
+from rnmujoco.experiments import sweep as S
 from rnmujoco.cli import main
 
 LOADS = [0.0, 500.0, 1000.0]

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rnmujoco.errors import ParameterError, StrokeError, WorkspaceError
-from rnmujoco.trajectory import (PiecewiseQuintic, heuristic_knot_rates, plan_arc,
+from rnmujoco.control.trajectory import (PiecewiseQuintic, heuristic_knot_rates, plan_arc,
                                  quintic_coefficients)
 
 val = st.floats(-10, 10, allow_nan=False)
@@ -93,7 +93,7 @@ def test_knots_lie_on_the_arc_and_path_stays_near_it(plan):
 
 
 def test_default_plan_is_the_fewest_knots_within_the_deviation():
-    from rnmujoco.trajectory import DEFAULT_MAX_DEVIATION_M
+    from rnmujoco.control.trajectory import DEFAULT_MAX_DEVIATION_M
     plan = plan_arc()
     n = len(plan.knot_times_s)
     assert plan.max_distance_from_arc_m() <= DEFAULT_MAX_DEVIATION_M

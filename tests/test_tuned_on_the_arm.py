@@ -5,10 +5,10 @@ rings, and no TF-ADRC input sits in one fuzzy set."""
 import numpy as np
 import pytest
 
-from rnmujoco.controllers import CONTROLLERS
-from rnmujoco.metrics import recording_metrics
-from rnmujoco.runner import run_scenario
-from rnmujoco.scenarios import make_scenario
+from rnmujoco.control.controllers import CONTROLLERS
+from rnmujoco.analysis.metrics import recording_metrics
+from rnmujoco.simulation.runner import run_scenario
+from rnmujoco.simulation.scenarios import make_scenario
 
 
 @pytest.fixture(scope="module")
@@ -46,7 +46,7 @@ def test_no_controller_rings_on_the_default_arc(arc_runs, name):
 def test_tf_adrc_inputs_span_their_sets_on_the_arc(params, arc_runs):
     """Each scaled input reaches beyond S at its peaks (99th percentile >= 0.25, inside M) and is
     not pinned at L (median below 0.75, L strongest less than half of the time)."""
-    from rnmujoco.fuzzy import set_occupancy
+    from rnmujoco.control.fuzzy import set_occupancy
     _, runs = arc_runs
     rec = runs["tf-adrc"]
     c = params.controller("tf-adrc")

@@ -5,7 +5,7 @@ import tomllib
 import pytest
 
 from rnmujoco.params import load_params
-from rnmujoco.tuning import cost, params_to_toml, tune
+from rnmujoco.experiments.tuning import cost, params_to_toml, tune
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +39,7 @@ def test_tuned_toml_round_trips_through_params(results, tmp_path):
 
 
 def test_each_training_case_tunes_its_own_plant(params):
-    from rnmujoco.tuning import training_plants, with_values
+    from rnmujoco.experiments.tuning import training_plants, with_values
     assert training_plants("arc") == ("arm",)
     assert training_plants("arc-loads") == ("arm",)
     assert training_plants("square") == ("bench",)
@@ -52,8 +52,8 @@ def test_each_training_case_tunes_its_own_plant(params):
 
 
 def test_tuned_observer_bandwidths_stay_below_the_arms_first_hydraulic_mode(params):
-    from rnmujoco import verification as V
-    from rnmujoco.tuning import OMEGA_O_MAX_RAD_S, search_space
+    from rnmujoco.analysis import verification as V
+    from rnmujoco.experiments.tuning import OMEGA_O_MAX_RAD_S, search_space
     first_mode = min(min(w[1] for w in V.arm_modes_on_arc(params, load).values())
                      for load in (0.0, 500.0, 1000.0))
     assert OMEGA_O_MAX_RAD_S["arm"] < first_mode
@@ -64,13 +64,13 @@ def test_tuned_observer_bandwidths_stay_below_the_arms_first_hydraulic_mode(para
 
 @pytest.mark.parametrize("budget", [10, 12, 37, 300, 301])
 def test_every_controller_gets_exactly_the_budget(budget):
-    from rnmujoco.tuning import population_for
+    from rnmujoco.experiments.tuning import population_for
     pop = population_for(budget)
     assert pop >= 5 and budget % pop == 0 and budget // pop >= 1
 
 
 def test_equal_evaluations_for_different_dimensions(params):
-    from rnmujoco.tuning import tune as tune_
+    from rnmujoco.experiments.tuning import tune as tune_
     # 3-dim PID and 8-dim fuzzy PID get the same count (one population size for all)
     assert tune_(params, "pid", budget=10, case="square").evaluations == 10
     assert tune_(params, "fuzzy-pid", budget=10, case="square").evaluations == 10

@@ -17,8 +17,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 __version__ = "0.1.0"
 
-from .api import Result, compare, load_params, simulate  # noqa: E402
-from .errors import ControllerError, DivergenceError, ParameterError, UserError  # noqa: E402
+from rnmujoco.api import Result, compare, load_params, simulate  # noqa: E402
+from rnmujoco.errors import ControllerError, DivergenceError, ParameterError, UserError  # noqa: E402
 
 __all__ = ["simulate", "compare", "load_params", "Result", "UserError", "ParameterError",
            "DivergenceError", "ControllerError", "__version__"]

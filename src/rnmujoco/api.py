@@ -19,11 +19,17 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .errors import ParameterError, UserError
-from .experiment import RUN_RECORD_KEYS, Run, case_scenarios, check_case, run_case, \
-    timeseries_table
-from .params import Params
-from .params import load_params as _load_params
+from rnmujoco.errors import ParameterError, UserError
+from rnmujoco.experiments.cases import (
+    RUN_RECORD_KEYS,
+    Run,
+    case_scenarios,
+    check_case,
+    run_case,
+    timeseries_table,
+)
+from rnmujoco.params import Params
+from rnmujoco.params import load_params as _load_params
 
 __all__ = ["load_params", "simulate", "compare", "Result"]
 
@@ -85,7 +91,7 @@ def _check_load(load_kg, case: str) -> float | None:
             or not math.isfinite(load_kg) or load_kg < 0:
         raise ParameterError(f"load_kg = {load_kg!r} is not allowed; allowed: a finite mass "
                              ">= 0 kg")
-    from .scenarios import is_arm_case
+    from rnmujoco.simulation.scenarios import is_arm_case
     if not is_arm_case(case):
         raise UserError(f"load_kg = {load_kg!r} does not apply to the bench case {case!r}; "
                         "allowed: load_kg with case 'arc' or 'arc-random-load'")
@@ -95,7 +101,7 @@ def _check_load(load_kg, case: str) -> float | None:
 def _check_temperature(temperature_c) -> float | None:
     if temperature_c is None:
         return None
-    from .oil import check_temperature
+    from rnmujoco.physics.oil import check_temperature
     return check_temperature(temperature_c)
 
 
@@ -136,8 +142,8 @@ def compare(cases: str | Iterable[str] = ("arc",), controllers: Any = "all",
     list of names, plug-in specs, factories or objects; ``temperature_c``: one or several."""
     import pandas as pd
 
-    from .comparison import ALL_CASES, resolve_cases
-    from .controllers.plugins import resolve_controller, resolve_controllers
+    from rnmujoco.control.controllers.plugins import resolve_controller, resolve_controllers
+    from rnmujoco.experiments.comparison import ALL_CASES, resolve_cases
     p = _params(params)
     case_list = resolve_cases(cases) if isinstance(cases, str) else list(cases)
     for c in case_list:
@@ -150,7 +156,7 @@ def compare(cases: str | Iterable[str] = ("arc",), controllers: Any = "all",
         raise UserError("no controllers given; allowed: pid, fuzzy-pid, adrc, tf-adrc, all, "
                         "plug-ins")
     if load_kg is not None:
-        from .scenarios import is_arm_case
+        from rnmujoco.simulation.scenarios import is_arm_case
         arm = [c for c in case_list if is_arm_case(c)]
         if not arm:
             raise UserError(f"load_kg = {load_kg!r} does not apply to the bench cases "

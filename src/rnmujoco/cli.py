@@ -13,8 +13,8 @@ import sys
 import time
 from pathlib import Path
 
-from .errors import DivergenceError, UserError
-from .params import OIL_TEMPERATURE_RANGE_C
+from rnmujoco.errors import DivergenceError, UserError
+from rnmujoco.params import OIL_TEMPERATURE_RANGE_C
 
 __all__ = ["main"]
 
@@ -87,8 +87,12 @@ def _add_common(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .trajectory import (DEFAULT_DURATION_S, DEFAULT_MAX_DEVIATION_M, DEFAULT_START_M,
-                             DEFAULT_TARGET_M)
+    from rnmujoco.control.trajectory import (
+        DEFAULT_DURATION_S,
+        DEFAULT_MAX_DEVIATION_M,
+        DEFAULT_START_M,
+        DEFAULT_TARGET_M,
+    )
     parser = _Parser(prog="rnmujoco", description=__doc__.split("\n\n")[0])
     parser.add_argument("--version", action="version", version=f"rnmujoco {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -116,8 +120,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(p)
     p.set_defaults(func=_cmd_plan)
 
-    from .controllers import CONTROLLERS
-    from .tuning import TRAINING_CASES
+    from rnmujoco.control.controllers import CONTROLLERS
+    from rnmujoco.experiments.tuning import TRAINING_CASES
     p = sub.add_parser("tune", help="tune one controller with a global optimiser (equal budget)")
     p.add_argument("--controller", required=True, metavar="NAME",
                    help=f"{', '.join(CONTROLLERS)}, or a plug-in PATH.py:NAME / "
@@ -221,15 +225,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _version() -> str:
-    from . import __version__
+    from rnmujoco import __version__
     return __version__
 
 
 def _cmd_plan(args) -> int:
-    from .outputs import prepare_output_dir, save_figure, write_csv, write_manifest
-    from .params import load_params
-    from .plots import plan_profiles_figure, workspace_figure
-    from .trajectory import plan_arc
+    from rnmujoco.analysis.plots import plan_profiles_figure, workspace_figure
+    from rnmujoco.control.trajectory import plan_arc
+    from rnmujoco.outputs import prepare_output_dir, save_figure, write_csv, write_manifest
+    from rnmujoco.params import load_params
 
     params = load_params(args.params)
     samples_n = args.rate * args.duration * (2 if args.round_trip else 1)
@@ -270,11 +274,10 @@ def _progress_bar(total: int, desc: str):
 
 
 def _cmd_tune(args) -> int:
-    from .outputs import check_writable_file, write_text
-    from .params import load_params
-    from .tuning import params_to_toml, tune
-
-    from .controllers.plugins import resolve_controller
+    from rnmujoco.control.controllers.plugins import resolve_controller
+    from rnmujoco.experiments.tuning import params_to_toml, tune
+    from rnmujoco.outputs import check_writable_file, write_text
+    from rnmujoco.params import load_params
     label = resolve_controller(args.controller).label     # a bad name or plug-in: exit 2 now
     params = load_params(args.params)
     out = check_writable_file(args.out or f"out/tuned-{_file_part(label)}.toml", (".toml",))
@@ -300,8 +303,8 @@ def _cmd_tune(args) -> int:
 
 
 def _cmd_compare(args) -> int:
-    from .comparison import resolve_cases, resolve_controllers, run_comparison
-    from .params import load_params
+    from rnmujoco.experiments.comparison import resolve_cases, resolve_controllers, run_comparison
+    from rnmujoco.params import load_params
 
     cases = resolve_cases(args.case)
     controllers = resolve_controllers(args.controllers)
@@ -310,9 +313,9 @@ def _cmd_compare(args) -> int:
         params = params.replace("friction", enabled=1 if args.friction == "on" else 0)
     temps = args.temperature_c or [params.oil.temperature_c]
     load = params.arm.clamp_head_load_kg if args.load_kg is None else args.load_kg
-    from .outputs import prepare_output_dir
+    from rnmujoco.outputs import prepare_output_dir
     out = prepare_output_dir(args.out)
-    from .scenarios import is_arm_case
+    from rnmujoco.simulation.scenarios import is_arm_case
     n_runs = sum(1 if is_arm_case(c) else 2 for c in cases) * len(controllers) * len(temps)
     bar = _progress_bar(n_runs, "compare")
 
@@ -346,10 +349,10 @@ def _cmd_compare(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from .comparison import resolve_controllers
-    from .params import load_params
-    from .scenarios import SCENARIOS, is_arm_case
-    from .sweep import parse_grid, run_sweep, sweep_specs
+    from rnmujoco.experiments.comparison import resolve_controllers
+    from rnmujoco.experiments.sweep import parse_grid, run_sweep, sweep_specs
+    from rnmujoco.params import load_params
+    from rnmujoco.simulation.scenarios import SCENARIOS, is_arm_case
 
     if args.case not in SCENARIOS:
         raise UserError(f"unknown case {args.case!r}; allowed: {', '.join(SCENARIOS)}")
@@ -405,15 +408,15 @@ def _file_part(label: str) -> str:
 
 
 def _cmd_demo(args) -> int:
-    from .outputs import check_writable_file
-    from .params import load_params
-    from .render import run_demo
+    from rnmujoco.outputs import check_writable_file
+    from rnmujoco.params import load_params
+    from rnmujoco.render import run_demo
 
     params = load_params(args.params)
     load = params.arm.clamp_head_load_kg if args.load_kg is None else args.load_kg
     if args.fps > 240:
         raise UserError(f"fps {args.fps:g} is not allowed; allowed: up to 240")
-    from .controllers.plugins import resolve_controller, resolve_controllers
+    from rnmujoco.control.controllers.plugins import resolve_controller, resolve_controllers
     if args.compare and args.controllers:
         raise UserError("--compare and --controllers both given; allowed: one of them")
     if args.compare:
@@ -439,7 +442,7 @@ def _cmd_demo(args) -> int:
     result = run_demo(params, controllers, load, out, args.width, args.height, args.fps,
                       args.duration, progress)
     bar.close()
-    from .outputs import provenance, write_json
+    from rnmujoco.outputs import provenance, write_json
     write_json(out.with_suffix(".json"), {
         **provenance(params, None), "video": out.name, "still": result.still.name,
         "controllers": labels, "load_kg": load, "width": args.width, "height": args.height,

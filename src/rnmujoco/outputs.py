@@ -22,8 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
-from .errors import UserError
+from rnmujoco import __version__
+from rnmujoco.errors import UserError
 
 __all__ = ["atomic_path", "write_text", "write_csv", "write_json", "save_figure",
            "prepare_output_dir", "check_writable_file", "write_manifest", "provenance"]

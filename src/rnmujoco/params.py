@@ -19,7 +19,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from .errors import ParameterError
+from rnmujoco.errors import ParameterError
 
 __all__ = [
     "SimulationParams", "HydraulicParams", "BenchParams", "ArmParams", "OilParams",

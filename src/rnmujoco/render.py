@@ -17,8 +17,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from .errors import UserError
-from .model import CYLINDERS, pose_cylinders
+from rnmujoco.errors import UserError
+from rnmujoco.physics.model import CYLINDERS, pose_cylinders
 
 __all__ = ["ArmView", "DemoResult", "run_demo", "check_video_size"]
 
@@ -136,14 +136,13 @@ def run_demo(params, controllers: list, load_kg: float, out: Path, width: int, h
     import imageio_ffmpeg
     import mediapy
 
-    from .outputs import atomic_path
-    from .runner import make_loop
-    from .scenarios import make_scenario
-
-    from .controllers.plugins import resolve_controller
-    from .model import ARM_XML, _compiled
+    from rnmujoco.control.controllers.plugins import resolve_controller
+    from rnmujoco.outputs import atomic_path
+    from rnmujoco.physics.model import ARM_XML, _compiled
+    from rnmujoco.simulation.runner import make_loop
+    from rnmujoco.simulation.scenarios import make_scenario
     if not 1 <= len(controllers) <= 4:
-        from .errors import UserError
+        from rnmujoco.errors import UserError
         raise UserError(f"{len(controllers)} controllers given to the demo; allowed: 1 to 4 "
                         "(a 2 x 2 grid)")
     choices = [resolve_controller(c) for c in controllers]
@@ -162,7 +161,7 @@ def run_demo(params, controllers: list, load_kg: float, out: Path, width: int, h
     diverged: dict[str, str] = {}
     mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
     t0 = time.perf_counter()
-    from .errors import DivergenceError
+    from rnmujoco.errors import DivergenceError
     with atomic_path(out) as tmp:
         with mediapy.VideoWriter(tmp, shape=(height, width), fps=fps, codec="h264") as writer:
             for f in range(n_frames):

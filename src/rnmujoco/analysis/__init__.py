@@ -1,0 +1,1 @@
+"""Analysis: metric definitions, plots, the comparison report and the plant checks."""

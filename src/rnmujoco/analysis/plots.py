@@ -1,0 +1,364 @@
+"""Plots in the style of the paper's figures (matplotlib, off-screen Agg backend)."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from rnmujoco.physics.model import CYLINDERS  # noqa: E402
+from rnmujoco.simulation.scenarios import is_arm_case  # noqa: E402
+
+__all__ = ["plan_profiles_figure", "workspace_figure", "plt"]
+
+CYL_COLORS = {"AC": "tab:blue", "DE": "tab:orange"}
+
+
+def plan_profiles_figure(plan, rate_hz: float = 200.0):
+    """Fig. 5: displacement, velocity and acceleration of both cylinders, knots marked."""
+    s = plan.sample(rate_hz)
+    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    for c in CYLINDERS:
+        k = c.lower()
+        q = plan.lengths[c]
+        col = CYL_COLORS[c]
+        axes[0].plot(s["t_s"], s[f"{k}_rod_m"] * 1e3, color=col, label=f"{c}")
+        axes[0].plot(q.t, (q.q - plan.kin.geo.min_length_m(c)) * 1e3, "o", color=col, ms=5)
+        axes[1].plot(s["t_s"], s[f"{k}_velocity_m_s"] * 1e3, color=col, label=c)
+        axes[1].plot(q.t, q.w * 1e3, "o", color=col, ms=5)
+        axes[2].plot(s["t_s"], s[f"{k}_acceleration_m_s2"] * 1e3, color=col, label=c)
+        axes[2].plot(q.t, q.c * 1e3, "o", color=col, ms=5)
+    axes[0].set_ylabel("rod position / mm")
+    axes[1].set_ylabel("velocity / mm/s")
+    axes[2].set_ylabel("acceleration / mm/s²")
+    axes[2].set_xlabel("time / s")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best")
+    axes[0].set_title(f"Planned cylinder references ({len(plan.lengths['AC'].t)} knots, "
+                      "heuristic knot rates, quintic segments)")
+    fig.tight_layout()
+    return fig
+
+
+def workspace_figure(plan):
+    """Fig. 3: the arm at start and target, the arc, its knots and the planned head path."""
+    kin = plan.kin
+    g = kin.geo
+    fig, ax = plt.subplots(figsize=(8, 6))
+    cx, cy = plan.arc.centre_m
+    r = plan.arc.radius_m
+    th = np.linspace(0, np.pi, 400)
+    ax.plot(cx + r * np.cos(th), cy + r * np.sin(th), ":", color="0.6", label="circle")
+    s = plan.sample(200.0)
+    ax.plot(s["head_x_m"], s["head_y_m"], "-", color="tab:red", lw=2,
+            label="planned clamp-head path (FK of references)")
+    ax.plot(plan.knots_xy[:, 0], plan.knots_xy[:, 1], "o", color="k", label="knots")
+    for (x, y), style in ((plan.arc.start, "-"), (plan.arc.target, "--")):
+        t1, t2 = kin.angles_from_point(x, y)
+        o2 = (g.big_arm_m * np.cos(t1), g.big_arm_m * np.sin(t1))
+        ax.plot([0, o2[0], x], [0, o2[1], y], style, color="tab:olive", lw=4, alpha=0.7)
+        ax.plot([0, o2[0], x], [0, o2[1], y], "o", color="k", ms=4)
+    ax.annotate("O3", (0, 0), textcoords="offset points", xytext=(-18, -12))
+    ax.annotate("start", plan.arc.start, textcoords="offset points", xytext=(6, -14))
+    ax.annotate("target", plan.arc.target, textcoords="offset points", xytext=(6, 6))
+    ax.set_aspect("equal")
+    ax.set_xlabel("x / m (from O3)")
+    ax.set_ylabel("y / m (from O3)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower left", fontsize=8)
+    ax.set_title(f"Workspace path: arc R = {r:.3f} m, max deviation between knots "
+                 f"{plan.max_distance_from_arc_m() * 1e3:.1f} mm")
+    fig.tight_layout()
+    return fig
+
+
+CTRL_COLORS = {"pid": "tab:blue", "fuzzy-pid": "tab:green", "adrc": "tab:orange",
+               "tf-adrc": "tab:red"}
+
+
+def _by_case(runs):
+    out = {}
+    for r in runs:
+        out.setdefault(r.case, []).append(r)
+    return out
+
+
+def fig17_case(case: str, runs):
+    """Reference and all responses per cylinder, with the load (Fig. 17)."""
+    fig, axes = plt.subplots(len(CYLINDERS), 1, figsize=(9, 7), sharex=True)
+    for ax, c in zip(axes, CYLINDERS):
+        twin = ax.twinx()
+        drawn_ref = False
+        for run in runs:
+            rec = next((r for r in run.recordings.values() if c in r.data), None)
+            if rec is None:
+                continue
+            d = rec.data[c]
+            if not drawn_ref:
+                ax.plot(rec.t_s, d["ref_m"] * 1e3, "k--", lw=1.2, label="reference")
+                twin.plot(rec.t_s, d["load_N"] * 1e-3, color="0.6", lw=0.8, alpha=0.7)
+                drawn_ref = True
+            ax.plot(rec.t_s, d["pos_m"] * 1e3, color=CTRL_COLORS.get(run.controller), lw=1.2,
+                    label=run.controller + ("" if rec.complete else " (diverged)"))
+        ax.set_ylabel(f"{c} rod position / mm")
+        twin.set_ylabel("load / kN", color="0.45")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    axes[-1].set_xlabel("time / s")
+    axes[0].set_title(f"Fig. 17 style — case {case}: displacement tracking (grey: load, right axis)")
+    fig.tight_layout()
+    return fig
+
+
+def fig18_bars(records, case: str):
+    """Bar charts of response time, max and mean steady-state error (Fig. 18)."""
+    keys = (("response_time_s", "response time / s"), ("max_ss_error_mm", "|max ss error| / mm"),
+            ("mean_ss_error_mm", "|mean ss error| / mm"))
+    rows = [r for r in records if r["case"] == case]
+    groups = sorted({(r["cylinder"], r["direction"]) for r in rows})
+    ctrls = [c for c in CTRL_COLORS if any(r["controller"] == c for r in rows)]
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+    width = 0.8 / max(1, len(ctrls))
+    for ax, (key, label) in zip(axes, keys):
+        for i, ctrl in enumerate(ctrls):
+            vals = []
+            for g in groups:
+                r = next((x for x in rows if x["controller"] == ctrl
+                          and (x["cylinder"], x["direction"]) == g), None)
+                v = None if r is None else r[key]
+                vals.append(np.nan if v is None else abs(v))
+            ax.bar(np.arange(len(groups)) + i * width, vals, width, label=ctrl,
+                   color=CTRL_COLORS[ctrl])
+        ax.set_xticks(np.arange(len(groups)) + width * (len(ctrls) - 1) / 2)
+        ax.set_xticklabels([f"{c}\n{d[:3]}" for c, d in groups], fontsize=8)
+        ax.set_title(label)
+        ax.grid(alpha=0.3, axis="y")
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"Fig. 18 style — case {case}")
+    fig.tight_layout()
+    return fig
+
+
+def fig19_eso(runs, case: str = "random-load"):
+    """ESO estimates vs true states, and z4 vs the load (Fig. 19). z1..z3 are in transducer
+    volts (Kf = V/m): converted to mm, mm/s, mm/s^2 for comparison."""
+    adrc_runs = [r for r in runs if r.case == case and r.controller in ("adrc", "tf-adrc")]
+    if not adrc_runs:
+        return None
+    fig, axes = plt.subplots(4, len(adrc_runs) * len(CYLINDERS), figsize=(15, 9), sharex=True,
+                             squeeze=False)
+    col = 0
+    for run in adrc_runs:
+        for c in CYLINDERS:
+            rec = run.recordings.get(c) or run.recordings.get("arm")
+            if rec is None or c not in rec.data:
+                continue
+            d, z = rec.data[c], rec.terms[c]
+            t = rec.t_s
+            kf = 200.0 if "kf" not in rec.info else rec.info["kf"]
+            acc = np.gradient(d["vel_m_s"], t)
+            truth = (d["pos_m"] * 1e3, d["vel_m_s"] * 1e3, acc * 1e3)
+            names = ("z1 vs y / mm", "z2 vs ẏ / mm/s", "z3 vs ÿ / mm/s²")
+            for k in range(3):
+                ax = axes[k, col]
+                ax.plot(t, truth[k], color="k", lw=1, label="true")
+                ax.plot(t, z[f"z{k + 1}"] / kf * 1e3, color=CTRL_COLORS[run.controller], lw=0.8,
+                        label=f"{run.controller} z{k + 1}")
+                ax.set_ylabel(names[k], fontsize=8)
+                ax.grid(alpha=0.3)
+            ax = axes[3, col]
+            ax.plot(t, z["z4"], color=CTRL_COLORS[run.controller], lw=0.8, label="z4 / V s⁻³")
+            ax.set_ylabel("z4 (total disturbance)", fontsize=8)
+            tw = ax.twinx()
+            tw.plot(t, d["load_N"] * 1e-3, color="0.5", lw=0.8)
+            tw.set_ylabel("load / kN", fontsize=8, color="0.45")
+            axes[0, col].set_title(f"{run.controller} — {c}", fontsize=9)
+            axes[0, col].legend(fontsize=7)
+            col += 1
+    for ax in axes[-1]:
+        ax.set_xlabel("time / s")
+    fig.suptitle(f"Fig. 19 style — ESO estimates, case {case}")
+    fig.tight_layout()
+    return fig
+
+
+def fig21_22_arc(runs):
+    """Arc position (Fig. 21) and velocity (Fig. 22) tracking, and the clamp-head path."""
+    arc_runs = [r for r in runs if r.case == "arc" and "arm" in r.recordings]
+    if not arc_runs:
+        return None, None
+    fig1, ax1 = plt.subplots(3, 1, figsize=(9, 10))
+    fig2, ax2 = plt.subplots(3, 1, figsize=(9, 10), sharex=True)
+    from rnmujoco.physics.kinematics import kinematics
+    kin = kinematics()
+    for i, run in enumerate(arc_runs):
+        rec = run.recordings["arm"]
+        t = rec.t_s
+        col = CTRL_COLORS.get(run.controller)
+        for k, c in enumerate(CYLINDERS):
+            d = rec.data[c]
+            if i == 0:
+                ax1[k].plot(t, d["ref_m"] * 1e3, "k--", lw=1.2, label="reference")
+                ax2[k].plot(t, d["ref_vel_m_s"] * 1e3, "k--", lw=1.2, label="reference")
+            ax1[k].plot(t, d["pos_m"] * 1e3, color=col, lw=1, label=run.controller)
+            ax2[k].plot(t, d["vel_m_s"] * 1e3, color=col, lw=1, label=run.controller)
+            ax1[k].set_ylabel(f"{c} rod / mm")
+            ax2[k].set_ylabel(f"{c} velocity / mm/s")
+            ax2[2].plot(t, d["u_V"], color=col, lw=0.8, ls="-" if c == "AC" else ":",
+                        label=f"{run.controller} {c}")
+        x, y = kin.forward(*kin.lengths_from_rods(rec.data["AC"]["pos_m"], rec.data["DE"]["pos_m"]))
+        if i == 0:
+            xr, yr = kin.forward(*kin.lengths_from_rods(rec.data["AC"]["ref_m"],
+                                                        rec.data["DE"]["ref_m"]))
+            ax1[2].plot(xr, yr, "k--", lw=1.2, label="planned")
+        ax1[2].plot(x, y, color=col, lw=1, label=run.controller)
+    ax1[2].set_xlabel("clamp head x / m")
+    ax1[2].set_ylabel("clamp head y / m")
+    ax1[2].set_aspect("equal", adjustable="datalim")
+    ax1[1].set_xlabel("time / s")
+    ax2[2].set_ylabel("valve command u / V")
+    ax2[2].set_xlabel("time / s")
+    for ax in (*ax1, *ax2):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    fig1.suptitle("Fig. 21 style — arc: cylinder positions and clamp-head path")
+    fig2.suptitle("Fig. 22 style — arc: cylinder velocities and valve commands")
+    fig1.tight_layout()
+    fig2.tight_layout()
+    return fig1, fig2
+
+
+def comparison_figures(runs, records, out, params=None, seed=None) -> list:
+    """All comparison plots into ``out`` (``records``: the metric records of ``runs``);
+    returns the paths written."""
+    from functools import partial
+
+    from rnmujoco.outputs import save_figure as _save
+    save_figure = partial(_save, params=params, seed=seed)
+    paths = []
+    by_case = _by_case(runs)
+    for case, case_runs in by_case.items():
+        if not is_arm_case(case):
+            paths.append(save_figure(fig17_case(case, case_runs), out / f"fig17_{case}.png"))
+    for case in ("square", "sine-load"):
+        if case in by_case:
+            paths.append(save_figure(fig18_bars(records, case), out / f"fig18_{case}.png"))
+    f19 = fig19_eso(runs)
+    if f19 is not None:
+        paths.append(save_figure(f19, out / "fig19_eso_random-load.png"))
+    f21, f22 = fig21_22_arc(runs)
+    if f21 is not None:
+        paths.append(save_figure(f21, out / "fig21_arc_position.png"))
+        paths.append(save_figure(f22, out / "fig22_arc_velocity.png"))
+    return paths
+
+
+# ------------------------------------------------------------------ sweeps
+CTRL_COLORS = {"pid": "tab:blue", "fuzzy-pid": "tab:green", "adrc": "tab:orange",
+               "tf-adrc": "tab:red"}
+SWEEP_METRICS = ("rms_error_mm", "max_ss_error_mm", "vel_rms_error_mm_s", "rms_jerk_m_s3")
+
+
+def _sweep_frame(results):
+    """(controller, temperature, load, seed, suffix) -> {metric: value} over complete runs."""
+    rows = {}
+    for res in results:
+        for r in res["records"]:
+            d = r.get("direction")
+            suffix = r["cylinder"] + (f" {d}" if d and d != "both" else "")
+            key = (res["controller"], res["temperature_c"], res["load_kg"], res["seed"], suffix)
+            rows[key] = {k: (np.nan if r.get(k) is None else r[k]) for k in SWEEP_METRICS}
+    return rows
+
+
+def sweep_metric_vs_load(results, metric: str):
+    """``metric`` against clamp-head load, one panel per cylinder (and direction), one line per
+    controller (and oil temperature: line style), the band spanning the seeds' min to max. A
+    bench sweep (no load) is drawn against oil temperature instead."""
+    rows = _sweep_frame(results)
+    by_load = any(k[2] is not None for k in rows)
+    x_of = (lambda k: k[2]) if by_load else (lambda k: k[1])        # noqa: E731
+    line_of = (lambda k: k[1]) if by_load else (lambda k: None)     # noqa: E731
+    suffixes = sorted({k[4] for k in rows})
+    ctrls = list(dict.fromkeys(k[0] for k in rows))
+    lines = sorted({line_of(k) for k in rows}, key=lambda v: (v is None, v))
+    styles = ["-", "--", ":", "-."]
+    fig, axes = plt.subplots(1, len(suffixes), figsize=(5.5 * len(suffixes), 4), squeeze=False)
+    for ax, suf in zip(axes[0], suffixes):
+        for c in ctrls:
+            for li, line in enumerate(lines):
+                keys = [k for k in rows if k[0] == c and line_of(k) == line and k[4] == suf]
+                xs = sorted({x_of(k) for k in keys})
+                if not xs:
+                    continue
+                vals = [np.array([rows[k][metric] for k in keys if x_of(k) == x], dtype=float)
+                        for x in xs]
+                stat = lambda f: [f(v) if np.isfinite(v).any() else np.nan  # noqa: E731
+                                  for v in vals]
+                label = c if line is None or len(lines) == 1 else f"{c}, {line:g} °C"
+                ax.plot(xs, stat(np.nanmean), styles[li % len(styles)],
+                        color=CTRL_COLORS.get(c), marker="o", ms=3, label=label)
+                ax.fill_between(xs, stat(np.nanmin), stat(np.nanmax), color=CTRL_COLORS.get(c),
+                                alpha=0.2, lw=0)
+        ax.set_title(f"{metric} — {suf}")
+        ax.set_xlabel("clamp-head load (kg)" if by_load else "oil temperature (°C)")
+        ax.set_ylabel(metric)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def sweep_heatmap(results, metric: str):
+    """Mean over seeds of ``metric`` on the load x temperature grid, one panel per controller
+    and cylinder (and direction); None unless both grids have more than one value."""
+    rows = _sweep_frame(results)
+    loads = sorted({k[2] for k in rows if k[2] is not None})
+    temps = sorted({k[1] for k in rows})
+    if len(loads) < 2 or len(temps) < 2:
+        return None
+    ctrls = list(dict.fromkeys(k[0] for k in rows))
+    suffixes = sorted({k[4] for k in rows})
+    fig, axes = plt.subplots(len(ctrls), len(suffixes), squeeze=False,
+                             figsize=(4.5 * len(suffixes), 3.2 * len(ctrls)))
+    for i, c in enumerate(ctrls):
+        for j, suf in enumerate(suffixes):
+            grid = np.full((len(temps), len(loads)), np.nan)
+            for a, t in enumerate(temps):
+                for b, kg in enumerate(loads):
+                    v = [rows[k][metric] for k in rows if k[0] == c and k[1] == t and k[2] == kg
+                         and k[4] == suf]
+                    if v and np.isfinite(v).any():
+                        grid[a, b] = np.nanmean(v)
+            ax = axes[i][j]
+            # one cell per grid point, centred on its load and temperature
+            im = ax.pcolormesh(loads, temps, grid, shading="nearest", cmap="viridis")
+            ax.set_xticks(loads if len(loads) <= 8 else loads[::max(1, len(loads) // 6)])
+            ax.set_yticks(temps)
+            fig.colorbar(im, ax=ax, label=metric)
+            ax.set_title(f"{c} — {suf}", fontsize=9)
+            ax.set_xlabel("clamp-head load (kg)")
+            ax.set_ylabel("oil temperature (°C)")
+    fig.tight_layout()
+    return fig
+
+
+def sweep_figures(results, out, params=None) -> list:
+    """The sweep's plots into ``out``; returns the paths written."""
+    from rnmujoco.outputs import save_figure
+    paths = []
+    present = {k for res in results for r in res["records"] for k, v in r.items()
+               if v is not None}
+    for metric in SWEEP_METRICS:
+        if metric not in present:
+            continue
+        x = "load" if any(res["load_kg"] is not None for res in results) else "temperature"
+        paths.append(save_figure(sweep_metric_vs_load(results, metric),
+                                 out / f"sweep_{metric}_vs_{x}.png", params=params))
+        hm = sweep_heatmap(results, metric)
+        if hm is not None:
+            paths.append(save_figure(hm, out / f"sweep_{metric}_heatmap.png", params=params))
+    return paths

@@ -1,0 +1,193 @@
+"""Plant checks against things the simulator does not compute itself: creep with the valves
+closed, the linearised hydraulic damping ratio against the decay of simulated ringing, the arm's
+coupled hydraulic modes, and static holding at the planned pose against MuJoCo's inverse
+dynamics. ``benchmarks/plant_checks.py`` prints them (``make bench``); the tests assert them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from rnmujoco.params import Params
+from rnmujoco.physics.hydraulics import (
+    H_CTP,
+    H_DPCR2,
+    H_IU,
+    H_KFLOW,
+    H_LR,
+    H_PS,
+    H_PT,
+    HydraulicCylinder,
+    leakage_coefficient_m3_s_Pa,
+)
+from rnmujoco.physics.model import CYLINDERS
+
+__all__ = ["bench_creep_mm_s", "arm_creep_mm_s", "linearised_damping", "ringing_damping",
+           "arm_modes_on_arc", "ARC_POSES", "static_holding", "static_holding_at_planned_pose",
+           "without_dry_friction", "leak_flow_L_min"]
+
+ARC_POSES = {"start": 0.0, "middle": 5.0, "target": 10.0}   # times on the planned arc [s]
+
+
+def bench_creep_mm_s(params: Params, cylinder: str = "AC", seconds: float = 10.0,
+                     y_frac: float = 0.5) -> float:
+    """Mean rod speed [mm/s] of the bench at zero load with the valve closed (u = 0)."""
+    from rnmujoco.physics.plant import BenchPlant
+    plant = BenchPlant(params, cylinder)
+    plant.reset(y_frac * plant.stroke_m(cylinder))
+    y0 = plant.position_m()
+    for _ in range(int(round(seconds / plant.dt))):
+        plant.step(0.0, 0.0)
+    return (plant.position_m() - y0) / seconds * 1e3
+
+
+def arm_creep_mm_s(params: Params, load_kg: float, rods_m=(0.13, 0.20),
+                   seconds: float = 10.0) -> tuple[float, float]:
+    """Mean rod speeds [mm/s] (AC, DE) of the arm holding ``load_kg`` with both valves closed,
+    starting at rest with the pressures that hold the pose."""
+    from rnmujoco.physics.plant import ArmPlant
+    plant = ArmPlant(params, load_kg)
+    plant.set_pose_from_rods(*rods_m)
+    y0 = [plant.position_m(c) for c in CYLINDERS]
+    for _ in range(int(round(seconds / plant.dt))):
+        plant.step((0.0, 0.0))
+    return tuple((plant.position_m(c) - y) / seconds * 1e3 for c, y in zip(CYLINDERS, y0))
+
+
+def _root_slope(d: float, cr2: float) -> float:
+    """d/dd of the regularised root d / (d^2 + dcr^2)^(1/4)."""
+    return (0.5 * d * d + cr2) / (d * d + cr2) ** 1.25
+
+
+@dataclass(frozen=True)
+class Damping:
+    zeta: float
+    omega_rad_s: float
+
+
+def linearised_damping(cyl: HydraulicCylinder, y_m: float, p1_Pa: float, p2_Pa: float,
+                       mass_kg: float, damping_N_s_m: float) -> Damping:
+    """Damping ratio and damped frequency of the closed-valve cylinder linearised at rod position
+    y and chamber pressures P1, P2: states (y, v, P1, P2); the valve's null flow-pressure slopes
+    Kc1, Kc2 (its underlap lands), the leak, the oil springs and the viscous damping."""
+    hp = cyl.hp
+    ps, pt, cr2 = hp[H_PS], hp[H_PT], hp[H_DPCR2]
+    ku = hp[H_KFLOW] * hp[H_IU]
+    kc1 = ku * (_root_slope(ps - p1_Pa, cr2) + _root_slope(p1_Pa - pt, cr2))
+    kc2 = ku * (_root_slope(ps - p2_Pa, cr2) + _root_slope(p2_Pa - pt, cr2))
+    c_leak, lr = hp[H_CTP], hp[H_LR]
+    a1, a2 = cyl.a1, cyl.a2
+    c1 = cyl.beta / (cyl.v01 + a1 * y_m)
+    c2 = cyl.beta / (cyl.v02 + a2 * (cyl.stroke_m - y_m))
+    jac = np.array([
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, -damping_N_s_m / mass_kg, a1 / mass_kg, -a2 / mass_kg],
+        [0.0, -c1 * a1, -c1 * (kc1 + c_leak), c1 * lr * c_leak],
+        [0.0, c2 * a2, c2 * c_leak, -c2 * (kc2 + lr * c_leak)],
+    ])
+    lam = np.linalg.eigvals(jac)
+    osc = lam[np.argmax(np.abs(lam.imag))]
+    return Damping(float(-osc.real / abs(osc)), float(abs(osc.imag)))
+
+
+def without_dry_friction(params: Params) -> Params:
+    """``params`` with the seal friction's dry (Coulomb, break-away) part removed and its
+    viscous part kept: the part of the plant a linearisation can represent."""
+    return params.replace("friction", coulomb_N=0.0, breakaway_N=0.0)
+
+
+def ringing_damping(params: Params, cylinder: str = "AC", y_frac: float = 0.5,
+                    pulse_N: float = 1000.0, seconds: float = 0.6) -> tuple[Damping, Damping]:
+    """(simulated, linearised) damping of the bench's closed-valve ringing after a 2 ms force
+    pulse. Simulated: the log decrement of successive velocity peaks, zeta = delta /
+    sqrt(4 pi^2 + delta^2), frequency from the peak spacing. Linearised: at the pressures held
+    before the pulse, with the bench's damping plus the seals' viscous friction."""
+    from rnmujoco.physics.plant import BenchPlant
+    plant = BenchPlant(params, cylinder)
+    y0 = y_frac * plant.stroke_m(cylinder)
+    plant.reset(y0)
+    cyl = plant.hydraulics[cylinder]
+    p1, p2 = cyl.p1_Pa, cyl.p2_Pa
+    dt = plant.dt
+    n = int(round(seconds / dt))
+    v = np.empty(n)
+    for k in range(n):
+        plant.step(0.0, pulse_N if k * dt < 0.002 else 0.0)
+        v[k] = plant.velocity_m_s()
+    v = v[int(0.01 / dt):] - np.median(v[int(0.01 / dt):])   # after the pulse, creep removed
+    peaks = np.flatnonzero((v[1:-1] > v[:-2]) & (v[1:-1] >= v[2:]) & (v[1:-1] > 0)) + 1
+    amp = v[peaks]
+    keep = amp > 0.05 * amp[0]         # well above the creep level
+    amp, peaks = amp[keep], peaks[keep]
+    delta = float(np.mean(np.log(amp[:-1] / amp[1:])))
+    zeta = delta / math.sqrt(4 * math.pi ** 2 + delta ** 2)
+    omega = 2 * math.pi / (float(np.mean(np.diff(peaks))) * dt)
+    damping = params.bench.damping_N_s_m + (params.friction.viscous_N_s_m
+                                            if params.friction.enabled else 0.0)
+    lin = linearised_damping(cyl, y0, p1, p2, params.bench.mass_kg, damping)
+    return Damping(zeta, omega), lin
+
+
+def arm_modes_on_arc(params: Params, load_kg: float) -> dict[str, np.ndarray]:
+    """The arm's closed-valve modes [rad/s] at the planned arc's start, middle and target
+    (ascending; the first is the clamp head's pendulum swing)."""
+    from rnmujoco.control.trajectory import plan_arc
+    from rnmujoco.physics.plant import ArmPlant
+    plan = plan_arc(round_trip=True)
+    out = {}
+    for name, t in ARC_POSES.items():
+        plant = ArmPlant(params, load_kg)
+        rods = [float(plan.rod_m(c, np.array([t]))[0]) for c in CYLINDERS]
+        plant.set_pose_from_rods(*rods)
+        out[name] = plant.hydraulic_modes()[0]
+    return out
+
+
+SETTLED_RAD_S = 1e-5
+
+
+def static_holding(params: Params, load_kg: float, rods_m, seconds: float = 120.0):
+    """Hold rod positions ``rods_m`` (AC, DE) with a slow PI position loop (velocity gain about
+    0.17 1/s: a stiffer one, 0.34 1/s with Ki/Kp = 0.3 1/s, grows a 5.9 Hz oscillation of the
+    arm's first mode at 1000 kg with dry friction off, so lightly damped is it) until settled: every joint slower
+    than 1e-5 rad/s (the clamp head's pendulum swing decays slowest), checked each second, at
+    most ``seconds``. Returns (rod position errors [m], rod forces from the pressures [N], rod
+    forces MuJoCo's inverse dynamics needs at the settled pose [N])."""
+    from rnmujoco.physics.plant import ArmPlant
+    ref = dict(zip(CYLINDERS, (float(r) for r in rods_m)))
+    plant = ArmPlant(params, load_kg)
+    plant.set_pose_from_rods(ref["AC"], ref["DE"])
+    kp, ki = 500.0, 100.0                            # V/m and V/(m s)
+    integ = {c: 0.0 for c in CYLINDERS}
+    per_second = int(round(1.0 / plant.dt))
+    for k in range(int(round(seconds / plant.dt))):
+        u = []
+        for c in CYLINDERS:
+            e = ref[c] - plant.position_m(c)
+            integ[c] += e * plant.dt
+            u.append(kp * e + ki * integ[c])
+        plant.step(u)
+        if k % per_second == per_second - 1 and k > 5 * per_second and \
+                np.max(np.abs(plant.d.qvel)) < SETTLED_RAD_S:
+            break
+    err = np.array([ref[c] - plant.position_m(c) for c in CYLINDERS])
+    got = np.array([plant.hydraulics[c].p1_Pa * plant.hydraulics[c].a1
+                    - plant.hydraulics[c].p2_Pa * plant.hydraulics[c].a2 for c in CYLINDERS])
+    return err, got, plant.static_cylinder_forces()
+
+
+def static_holding_at_planned_pose(params: Params, load_kg: float, t_s: float = 5.0,
+                                   seconds: float = 120.0):
+    """:func:`static_holding` at the planned arc's pose at time ``t_s``."""
+    from rnmujoco.control.trajectory import plan_arc
+    plan = plan_arc(round_trip=True)
+    rods = [float(plan.rod_m(c, np.array([t_s]))[0]) for c in CYLINDERS]
+    return static_holding(params, load_kg, rods, seconds)
+
+
+def leak_flow_L_min(params: Params, dp_Pa: float) -> float:
+    """The leakage model's flow [L/min] at a pressure difference dp across the piston."""
+    return leakage_coefficient_m3_s_Pa(params.hydraulics) * dp_Pa * 60e3

@@ -1,0 +1,1 @@
+"""Control: the planned references (trajectory), fuzzy inference and the controllers."""

@@ -1,0 +1,39 @@
+"""The compiled controllers' memory: kind codes and the parameter (``cp``) and state (``cs``)
+row layouts, defined once. Every controller of a loop owns one ``cp`` row and one ``cs`` row; the
+PID family and the ADRC family use disjoint slots, so a row always means the same thing.
+
+Each layout ends with its size: adding a name without widening the ``range`` fails at import.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+__all__ = ["KIND_PID", "KIND_FUZZY_PID", "KIND_ADRC", "KIND_TF_ADRC", "KIND_EXTERNAL",
+           "BUILTIN_KINDS", "N_CP", "N_CS", "SCHEDULE", "PAPER_RELAY", "saturate"]
+
+# kinds. KIND_EXTERNAL: a controller written in Python (the plug-in protocol); the loop calls it
+# between compiled ticks and leaves its command in the state slot X_U, which the kernel applies
+KIND_PID, KIND_FUZZY_PID, KIND_ADRC, KIND_TF_ADRC, KIND_EXTERNAL = range(5)
+BUILTIN_KINDS = (KIND_PID, KIND_FUZZY_PID, KIND_ADRC, KIND_TF_ADRC)
+
+# parameters: common; PID family; ADRC family. C_FMODE: TF-ADRC fuzzy compensation, SCHEDULE
+# or PAPER_RELAY; C_SG: schedule gain; C_OSPAN: o_max - o_rest of the surface (normalises o)
+(C_KF, C_UMAX,
+ C_KP, C_KI, C_KD, C_TF, C_DKP, C_DKI, C_DKD, C_ES, C_ERS,
+ C_R0, C_H0, C_R02, C_B1, C_B2, C_B3, C_B4, C_B0, C_L1, C_L2, C_L3, C_FILT, C_RAMP, C_GE, C_GR,
+ C_GA, C_KU, C_BL, C_OREST, C_FMODE, C_SG, C_OSPAN,
+ N_CP) = range(34)
+SCHEDULE, PAPER_RELAY = 0, 1
+
+# state: PID family (P_YF: filtered measurement, for the derivative on the measurement); ADRC
+# family; a Python controller's last command
+(P_STARTED, P_EF, P_P, P_I, P_D, P_U, P_DKP, P_DKI, P_DKD, P_YF,
+ A_V1, A_V2, A_W1, A_W2, A_Z1, A_Z2, A_Z3, A_Z4, A_U, A_U0, A_DU, A_E1, A_E2, A_E3, A_T, A_O,
+ X_U,
+ N_CS) = range(28)
+
+
+@njit(cache=True)
+def saturate(u, limit):
+    return limit if u > limit else (-limit if u < -limit else u)

@@ -1,0 +1,105 @@
+"""PID (paper Table 3 gains, GA-tuned by the paper on its AMESim plant).
+
+u = Kp e + Ki integral(e dt) - Kd d(Kf y)/dt, e = Kf (r - y) [V]; the derivative acts on the
+filtered measurement (first-order filter, time constant ``derivative_filter_s``), not on the
+error, so a step of the reference gives no derivative kick; the output is clipped to
++-output_limit_V, and the integral is clamped (anti-windup) so that it never pushes the output
+beyond the limit by itself, and frozen while the output saturates in the direction of the error.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from rnmujoco.control.controllers.layout import (
+    C_DKD,
+    C_DKI,
+    C_DKP,
+    C_ERS,
+    C_ES,
+    C_KD,
+    C_KF,
+    C_KI,
+    C_KP,
+    C_TF,
+    C_UMAX,
+    KIND_FUZZY_PID,
+    KIND_PID,
+    P_D,
+    P_DKD,
+    P_DKI,
+    P_DKP,
+    P_EF,
+    P_I,
+    P_P,
+    P_STARTED,
+    P_U,
+    P_YF,
+    saturate,
+)
+from rnmujoco.control.fuzzy import pid_fuzzy
+from rnmujoco.params import PIDParams
+
+from .base import Controller
+
+__all__ = ["PID"]
+
+
+class PID(Controller):
+    name = "pid"
+    kind = KIND_PID
+    term_index = {"p": P_P, "i": P_I, "d": P_D, "u": P_U}
+
+    def __init__(self, p: PIDParams, transducer_gain_V_m: float):
+        super().__init__(transducer_gain_V_m, p.output_limit_V)
+        self.params = p
+        self.kp, self.ki, self.kd = p.kp, p.ki, p.kd
+        self.tf = p.derivative_filter_s
+        self.cp[[C_KP, C_KI, C_KD, C_TF]] = self.kp, self.ki, self.kd, self.tf
+        self.reset()
+
+    def reset(self, measured_m: float = 0.0) -> None:
+        # filtered error takes the first error; P, I, D terms and u start at 0
+        self.cs[:] = 0.0
+
+    @property
+    def i_term(self) -> float:
+        return float(self.cs[P_I])
+
+
+# ---------------------------------------------------------------- compiled step
+@njit(cache=True)
+def pid_step(kind, cp, cs, g2, g2n, ref_m, y_m, dt):
+    """PID / fuzzy KIND_PID (equations: :mod:`rnmujoco.controllers.pid`, ``.fuzzy_pid``)."""
+    kf = cp[C_KF]
+    e = kf * (ref_m - y_m)
+    y = kf * y_m
+    if cs[P_STARTED] == 0.0:
+        cs[P_EF] = e
+        cs[P_YF] = y
+        cs[P_STARTED] = 1.0
+    alpha = 1.0 - math.exp(-dt / cp[C_TF])
+    e_prev = cs[P_EF]
+    cs[P_EF] += alpha * (e - cs[P_EF])
+    de = (cs[P_EF] - e_prev) / dt          # error rate: the fuzzy tables' input ec
+    y_prev = cs[P_YF]
+    cs[P_YF] += alpha * (y - cs[P_YF])
+    dmeas = -(cs[P_YF] - y_prev) / dt      # derivative on the measurement: no kick on steps
+    kp, ki, kd = cp[C_KP], cp[C_KI], cp[C_KD]
+    if kind == KIND_FUZZY_PID:
+        pid_fuzzy(g2, e * cp[C_ES], de * cp[C_ERS], cs[P_DKP:P_DKP + 3])
+        kp = max(0.0, kp + cp[C_DKP] * cs[P_DKP])
+        ki = max(0.0, ki + cp[C_DKI] * cs[P_DKI])
+        kd = max(0.0, kd + cp[C_DKD] * cs[P_DKD])
+    umax = cp[C_UMAX]
+    cs[P_P] = kp * e
+    cs[P_D] = kd * dmeas
+    # the integrator holds the I term (Ki e dt summed), so gain changes don't make it jump;
+    # anti-windup: no integration while saturated in the error's direction, |I| <= limit
+    u_unsat = cs[P_P] + cs[P_I] + cs[P_D]
+    if not (abs(u_unsat) >= umax and e * u_unsat > 0):
+        cs[P_I] = saturate(cs[P_I] + ki * e * dt, umax)
+    cs[P_U] = saturate(cs[P_P] + cs[P_I] + cs[P_D], umax)
+    return cs[P_U]

@@ -1,0 +1,411 @@
+"""``rnmujoco sweep``: the product of controller, clamp-head load, oil temperature and seed grids.
+
+Execution: the runs are cut into coarse tasks (``batch_size`` runs each). A task rebuilds its
+models from the MJCF and the parameters (never pickled MuJoCo state) and runs its runs batched in
+one process (:mod:`.batch`, ``mujoco.batch``), or one after another with ``batched=False``.
+Tasks run in this process, on a Dask ``LocalCluster`` of ``processes`` single-threaded workers,
+or on an existing Dask cluster (``scheduler="tcp://host:port"``); worker BLAS/OpenMP threads are
+pinned to 1.
+
+Outputs in the sweep folder: ``runs/<run_id>.json`` (each run's spec, status, error and metric
+records, written as it finishes), ``sweep.csv`` (one row per run: the spec, status, error, and
+each of compare's metric keys per cylinder and direction as ``<metric>_<cylinder>[_<direction>]``),
+``sweep-long.csv`` (one row per run, cylinder and direction with compare's metric keys
+unchanged), ``sweep.parquet`` when pyarrow is installed, PNG plots (each metric against load
+per controller with the spread over seeds, or against oil temperature for a bench case, which
+has no load; load x temperature heat maps) and ``manifest.json``.
+
+Resumable: a run whose JSON exists with the same parameters is not run again, so a sweep
+interrupted and started again with the same arguments runs only what is missing. A run that
+diverges or fails is recorded with its error and does not stop the others; a task that fails as
+a whole (e.g. its Dask worker died) records its runs as failed ("task failed: ...") and a resumed
+sweep runs them again.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from rnmujoco.analysis.metrics import RECORD_KEYS, recording_metrics
+from rnmujoco.errors import DivergenceError, UserError
+from rnmujoco.outputs import prepare_output_dir, write_csv, write_json, write_manifest
+from rnmujoco.params import Params
+from rnmujoco.physics.model import CYLINDERS
+
+__all__ = ["RunSpec", "sweep_specs", "run_specs", "run_sweep", "parse_grid", "PINNED_ENV"]
+
+PINNED_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+              "NUMBA_NUM_THREADS": "1"}
+SPEC_KEYS = ("run_id", "case", "controller", "load_kg", "temperature_c", "seed", "friction")
+STATUS_KEYS = ("status", "error", "wall_s")
+METRICS = tuple(k for k in RECORD_KEYS if k not in ("case", "controller", "cylinder",
+                                                     "direction"))
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of the sweep. ``load_kg`` is the clamp-head load (arm cases; None on the
+    bench, which has no clamp head)."""
+
+    case: str
+    controller: str
+    load_kg: float | None
+    temperature_c: float
+    seed: int
+    friction: bool
+    #: a plug-in's spec (PATH.py:NAME or package.module:NAME; ``controller`` is its label),
+    #: which every worker resolves itself; None for a built-in controller
+    plugin: str | None = None
+
+    @property
+    def run_id(self) -> str:
+        load = "" if self.load_kg is None else f"{self.load_kg:g}kg_"
+        label = re.sub(r"[^A-Za-z0-9_.-]+", "_", self.controller)
+        return (f"{self.case}_{label}_{load}{self.temperature_c:g}C_"
+                f"s{self.seed}_{'fric' if self.friction else 'nofric'}")
+
+    @property
+    def controller_spec(self) -> str:
+        """What the runner resolves: the built-in name or the plug-in spec."""
+        return self.plugin or self.controller
+
+
+def parse_grid(text: str, kind: str = "load", lo: float = 0.0) -> list[float]:
+    """START:STOP:N (N values from START to STOP inclusive), a comma list, or one value."""
+    def num(s: str) -> float:
+        try:
+            v = float(s)
+        except ValueError:
+            raise UserError(f"{kind} {s!r} is not a number; allowed: START:STOP:N, a comma list "
+                            "or one value") from None
+        if not math.isfinite(v) or v < lo:
+            raise UserError(f"{kind} {s!r} is not allowed; allowed: a finite value >= {lo:g}")
+        return v
+    if ":" in text:
+        parts = text.split(":")
+        if len(parts) != 3:
+            raise UserError(f"{kind} grid {text!r} is not START:STOP:N")
+        start, stop = num(parts[0]), num(parts[1])
+        try:
+            n = int(parts[2])
+        except ValueError:
+            raise UserError(f"{kind} grid {text!r}: N = {parts[2]!r} is not an integer") from None
+        if not 1 <= n <= 100000:
+            raise UserError(f"{kind} grid {text!r}: N = {n} is not allowed; allowed: 1..100000")
+        if n == 1 and start != stop:
+            raise UserError(f"{kind} grid {text!r}: N = 1 needs START = STOP")
+        return [float(v) for v in np.linspace(start, stop, n)]
+    values = [num(s.strip()) for s in text.split(",") if s.strip()]
+    if not values:
+        raise UserError(f"{kind} grid {text!r} is empty")
+    return values
+
+
+def sweep_specs(case: str, controllers: Sequence, loads_kg: Sequence[float | None],
+                temperatures_c: Sequence[float], seeds: int, friction: bool) -> list[RunSpec]:
+    """The product of the grids, in a fixed order (loads [None] for a bench case).
+    ``controllers``: built-in names, plug-in specs or :class:`ControllerChoice` objects."""
+    from rnmujoco.control.controllers.plugins import resolve_controller
+    choices = [resolve_controller(c) for c in controllers]
+    for c in choices:
+        if not c.compiled and c.spec is None:
+            raise UserError(f"controller {c.label!r} was given as a Python object; a sweep "
+                            "needs a spec its workers can import: PATH.py:NAME or "
+                            "package.module:NAME")
+    return [RunSpec(case, c.label, None if kg is None else float(kg), float(t), s, friction,
+                    None if c.compiled else c.spec)
+            for t in temperatures_c for kg in loads_kg for c in choices for s in range(seeds)]
+
+
+# ------------------------------------------------------------------ running (on any worker)
+def _scenarios(spec: RunSpec, params: Params):
+    from rnmujoco.simulation.scenarios import make_scenario
+    dt = params.simulation.control_period_s
+    from rnmujoco.simulation.scenarios import is_arm_case
+    if is_arm_case(spec.case):
+        return {"arm": make_scenario(spec.case, None, dt, spec.seed, spec.load_kg)}
+    return {c: make_scenario(spec.case, c, dt, spec.seed) for c in CYLINDERS}
+
+
+def _params_for(spec: RunSpec, params: Params) -> Params:
+    from rnmujoco.physics.oil import at_temperature
+    p = params.replace("friction", enabled=1 if spec.friction else 0)
+    return at_temperature(p, spec.temperature_c)
+
+
+def run_specs(specs: Sequence[RunSpec], params: Params, batched: bool = True,
+              nthread: int | None = None,
+              progress: Callable[[float], None] | None = None) -> list[dict]:
+    """Run ``specs`` (in this process) and return one result dict per spec: the spec, status
+    ("ok", "diverged" or "failed"), error, wall_s (a batch's wall time shared equally) and the
+    metric records (as compare writes them). A batch puts scenarios of the same case and
+    cylinder into one mujoco.batch. ``progress(fraction)`` reports the fraction of the runs'
+    simulated time done, a few times per simulated second."""
+    for k, v in PINNED_ENV.items():
+        os.environ.setdefault(k, v)
+    from rnmujoco.simulation.runner import make_loop, run_scenario
+    results = {s: {"spec": s, "status": "ok", "error": None, "records": [], "wall_s": 0.0}
+               for s in specs}
+    jobs = []          # (spec, key, scenario, params)
+    for s in specs:
+        try:
+            p = _params_for(s, params)
+            for key, sc in _scenarios(s, p).items():
+                jobs.append((s, key, sc, p))
+        except (UserError, ValueError) as exc:
+            results[s].update(status="failed", error=f"{type(exc).__name__}: {exc}")
+
+    def record(s, sc, rec):
+        res = results[s]
+        if not rec.complete and res["status"] == "ok":
+            res.update(status="diverged", error=rec.error)
+        for r in recording_metrics(rec, sc):
+            r.update(temperature_c=s.temperature_c, friction=s.friction, complete=rec.complete)
+            res["records"].append(r)
+
+    def run_one(s, sc, p):
+        """One run on its own: its Recording (partial if it diverged), or None after marking
+        the run failed."""
+        try:
+            return run_scenario(sc, s.controller_spec, p, record_terms=False)
+        except DivergenceError as exc:
+            return exc.recording
+        except Exception as exc:
+            results[s].update(status="failed", error=f"{type(exc).__name__}: {exc}")
+            return None
+
+    groups: dict[tuple, list] = {}
+    for job in jobs:      # plug-ins (Python, called per tick) run one by one
+        groups.setdefault((job[2].name, job[1], job[0].plugin), []).append(job)
+    n_jobs = max(1, len(jobs))
+    done_jobs = 0
+
+    def tick(k, n, size):
+        if progress is not None:
+            progress((done_jobs + size * min(k, n) / n) / n_jobs)
+
+    for group in groups.values():
+        t0 = time.perf_counter()
+        if batched and group[0][0].plugin is None:
+            from rnmujoco.simulation.batch import BatchedLoop
+            try:
+                loops = [make_loop(sc, s.controller, p) for s, _, sc, p in group]
+                n = loops[0].n
+                outs = BatchedLoop(loops, nthread).run(lambda k: tick(k, n, len(group)))
+            except Exception as exc:  # a bad batch: fall back to running its runs one by one
+                outs = [exc] * len(group)
+            for (s, _, sc, p), out in zip(group, outs):
+                if isinstance(out, DivergenceError):
+                    out = out.recording
+                elif isinstance(out, Exception):
+                    out = run_one(s, sc, p)
+                    if out is None:
+                        continue
+                out.info.update(controller=s.controller)
+                record(s, sc, out)
+        else:
+            for i, (s, _, sc, p) in enumerate(group):
+                rec = run_one(s, sc, p)
+                if rec is not None:
+                    record(s, sc, rec)
+                tick(i + 1, len(group), len(group))
+        done_jobs += len(group)
+        tick(0, 1, 0)
+        share = (time.perf_counter() - t0) / len(group)
+        for s, *_ in group:
+            results[s]["wall_s"] += share
+    return [_jsonable(results[s], params) for s in specs]
+
+
+def _jsonable(res: dict, params: Params) -> dict:
+    s = res["spec"]
+    return {**asdict(s), "run_id": s.run_id, "params_sha256": params.sha256,
+            "status": res["status"], "error": res["error"], "wall_s": res["wall_s"],
+            "records": [{k: _clean(v) for k, v in r.items()} for r in res["records"]]}
+
+
+def _failed(spec: RunSpec, params: Params, error: str) -> dict:
+    return _jsonable({"spec": spec, "status": "failed", "error": error, "records": [],
+                      "wall_s": 0.0}, params)
+
+
+def _clean(v):
+    if isinstance(v, (np.floating, float)):
+        v = float(v)
+        return v if math.isfinite(v) else None
+    if isinstance(v, np.bool_):
+        return bool(v)
+    return v
+
+
+def _task(specs, params, batched, nthread):
+    """One coarse task on a worker (module-level, so that Dask can send it by reference), with
+    the worker's BLAS/OpenMP pools held to one thread whatever its environment said."""
+    from threadpoolctl import threadpool_limits
+    with threadpool_limits(limits=1):
+        return run_specs(specs, params, batched, nthread)
+
+
+# ------------------------------------------------------------------ the driver
+def _done(out: Path, spec: RunSpec, params: Params) -> dict | None:
+    path = out / "runs" / f"{spec.run_id}.json"
+    try:
+        res = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if res.get("params_sha256") != params.sha256:
+        return None
+    if str(res.get("error") or "").startswith("task failed:"):
+        return None        # the infrastructure failed, not the run: try it again
+    return res
+
+
+def run_sweep(params: Params, specs: Sequence[RunSpec], out: str | Path, *,
+              scheduler: str | None = None, processes: int = 1, batch_size: int = 64,
+              batched: bool = True, progress: Callable[[int, int], None] | None = None,
+              make_plots: bool = True) -> dict:
+    """Run the missing runs of ``specs`` and write the tables, plots and manifest. Returns a
+    summary: counts, wall time, runs per second of the runs made here."""
+    out = prepare_output_dir(out)
+    runs_dir = prepare_output_dir(out / "runs")
+    results: dict[str, dict] = {}
+    todo = []
+    for s in specs:
+        r = _done(out, s, params)
+        if r is None:
+            todo.append(s)
+        else:
+            results[s.run_id] = r
+    n_total, n_skipped = len(specs), len(results)
+    if progress:
+        progress(n_skipped, n_total)
+    t0 = time.perf_counter()
+
+    def finished(batch_results):
+        for r in batch_results:
+            write_json(runs_dir / f"{r['run_id']}.json", r)
+            results[r["run_id"]] = r
+        if progress:
+            progress(len(results), n_total)
+
+    if todo and (scheduler or processes > 1):
+        _run_on_dask(todo, batch_size, params, batched, scheduler, processes, finished)
+    else:
+        for chunk in _chunks(todo, batch_size, 1):
+            base = len(results)
+            partial = (lambda f, base=base, size=len(chunk):          # noqa: E731
+                       progress(base + f * size, n_total)) if progress else None
+            finished(run_specs(chunk, params, batched, None, partial))
+    wall = time.perf_counter() - t0
+    ordered = [results[s.run_id] for s in specs]
+    files = write_tables(out, ordered)
+    if make_plots:
+        from rnmujoco.analysis.plots import sweep_figures
+        files += sweep_figures(ordered, out, params)
+    write_manifest(out, files, params, None, runs=n_total, runs_made=len(todo),
+                   scheduler=scheduler, processes=processes, batched=batched,
+                   batch_size=batch_size)
+    return {"runs": n_total, "skipped": n_skipped, "made": len(todo), "wall_s": wall,
+            "runs_per_s": (len(todo) / wall) if todo and wall > 0 else None,
+            "failed": sum(r["status"] != "ok" for r in ordered), "files": files,
+            "results": ordered}
+
+
+def _chunks(todo: list, batch_size: int, workers: int) -> list[list]:
+    """Tasks of at most ``batch_size`` runs, at least one per worker when there are enough."""
+    size = max(1, min(batch_size, math.ceil(len(todo) / max(1, workers))))
+    return [todo[i:i + size] for i in range(0, len(todo), size)]
+
+
+def _run_on_dask(todo, batch_size, params, batched, scheduler, processes, finished) -> None:
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError as exc:  # pragma: no cover - a declared dependency
+        raise UserError(f"dask.distributed is needed for --scheduler/--processes: {exc}")
+    cluster = None
+    try:
+        if scheduler:
+            try:
+                client = Client(scheduler, timeout="10s")
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise UserError(f"cannot reach the Dask scheduler {scheduler!r}: {exc}; allowed: "
+                                "the tcp://HOST:PORT of a running 'dask scheduler'") from None
+        else:
+            cluster = LocalCluster(n_workers=processes, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, env=dict(PINNED_ENV))
+            client = Client(cluster)
+        with client:
+            workers = max(1, sum(client.nthreads().values()))
+            chunks = {}
+            for chunk in _chunks(todo, batch_size, workers):
+                chunks[client.submit(_task, chunk, params, batched, 1, pure=False)] = chunk
+            for fut in as_completed(list(chunks)):
+                try:
+                    finished(fut.result())
+                except Exception as exc:   # the task itself failed (e.g. its worker died):
+                    error = f"task failed: {type(exc).__name__}: {exc}"   # keep its runs
+                    finished([_failed(s, params, error) for s in chunks[fut]])
+    finally:
+        if cluster is not None:
+            cluster.close()
+
+
+def _suffix(r: dict) -> str:
+    d = r.get("direction")
+    return r["cylinder"] + (f"_{d}" if d and d != "both" else "")
+
+
+def write_tables(out: Path, results: Sequence[dict]) -> list[Path]:
+    """sweep.csv (one row per run), sweep-long.csv (per run, cylinder, direction), and
+    sweep.parquet if pyarrow is installed."""
+    suffixes: list[str] = []
+    for res in results:
+        for r in res["records"]:
+            if _suffix(r) not in suffixes:
+                suffixes.append(_suffix(r))
+    wide_cols = [*SPEC_KEYS, *STATUS_KEYS] + [f"{m}_{s}" for s in suffixes for m in METRICS]
+    wide = {k: [] for k in wide_cols}
+    long_cols = [*SPEC_KEYS, *STATUS_KEYS, "cylinder", "direction", *METRICS, "complete"]
+    long = {k: [] for k in long_cols}
+    for res in results:
+        by = {_suffix(r): r for r in res["records"]}
+        for k in (*SPEC_KEYS, *STATUS_KEYS):
+            wide[k].append(_cell(res.get(k)))
+        for s in suffixes:
+            for m in METRICS:
+                wide[f"{m}_{s}"].append(_cell(by.get(s, {}).get(m)))
+        for r in res["records"]:
+            for k in (*SPEC_KEYS, *STATUS_KEYS):
+                long[k].append(_cell(res.get(k)))
+            for k in ("cylinder", "direction", *METRICS, "complete"):
+                long[k].append(_cell(r.get(k)))
+    objects = lambda cols: {k: np.array(v, dtype=object) for k, v in cols.items()}  # noqa: E731
+    files = [write_csv(out / "sweep.csv", objects(wide)),
+             write_csv(out / "sweep-long.csv", objects(long))]
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        return files
+    from rnmujoco.outputs import atomic_path
+    table = pa.table({k: [None if v == "" else v for v in col] for k, col in wide.items()})
+    with atomic_path(out / "sweep.parquet") as tmp:
+        pq.write_table(table, tmp)
+    return files + [out / "sweep.parquet"]
+
+
+def _cell(v):
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return str(v)
+    return v

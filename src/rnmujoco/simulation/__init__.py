@@ -1,0 +1,1 @@
+"""Simulation: the paper's cases (scenarios), the compiled closed loop, batches of loops."""

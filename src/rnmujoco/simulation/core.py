@@ -1,0 +1,158 @@
+"""The compiled closed loop: control ticks, physics steps and checks, for one MjData or a batch.
+
+The kernels take a few named bundles (numba accepts namedtuples of arrays and scalars), made
+once per loop by :class:`rnmujoco.simulation.loop.ClosedLoop` and
+:class:`rnmujoco.simulation.batch.BatchedLoop`; a field is read by name, so two arrays of the
+same type cannot be swapped by position. In a batch every array has the simulation first
+(references, records: the tick first, then the simulation), and the kernels take one
+simulation's rows with :func:`_row_of_batch`.
+
+Per tick k: ``mj_step1`` (positions, velocities, tendon lengths at the tick), measure each rod,
+run its controller, record; then ``n_sub`` physics steps of [hydraulics (pressures from the
+latest motion, forces into ``ctrl``), ``mj_step2``, ``mj_step1`` of the next].
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+from numba import njit
+
+from rnmujoco.control.controllers.step import controller_step
+from rnmujoco.physics.hydraulics import S_F, S_P1, S_P2
+from rnmujoco.physics.plant import OK, apply_forces, arm_gravity_loads, check_state
+from rnmujoco.simulation.mjffi import call_mj
+
+__all__ = ["Rates", "MujocoViews", "CylinderBank", "ControllerBank", "TickInputs", "Recorder",
+           "control_tick", "run_ticks", "batch_control_tick", "batch_apply_forces",
+           "batch_check", "N_REC"]
+
+# recorded quantities, in rnmujoco.simulation.loop.QUANTITIES order
+R_REF, R_POS, R_VEL, R_REFVEL, R_U, R_P1, R_P2, R_F, R_LOAD, N_REC = range(10)
+
+#: control ticks and physics steps: physics steps per tick, physics step [s], control period [s]
+Rates = namedtuple("Rates", "n_sub dt_s tc_s")
+#: one MjData as the kernels see it: mj_step1/mj_step2 and model/data addresses (0 in a batch,
+#: which mujoco.batch steps), and views of its arrays. ``pos``/``vel``: the arrays the rod
+#: positions and velocities are read from (tendon lengths and velocities on the arm, qpos/qvel
+#: on the bench); ``arm``: rod loads from gravity (qfrc_bias through the actuator moments)
+MujocoViews = namedtuple("MujocoViews", "step1 step2 model data pos vel ctrl qpos qvel "
+                                        "qfrc_bias act_moment moment_rownnz moment_rowadr "
+                                        "moment_colind warnings bad_warnings xfrc arm")
+#: the cylinders: hydraulic parameters and state rows, pressure sub-steps, where each rod's
+#: position is read (index into pos/vel, offset) and which actuators carry its force and load
+CylinderBank = namedtuple("CylinderBank", "hp hs nsub pidx poff act load_act")
+#: the controllers: kind codes, parameter and state rows, the compiled fuzzy systems
+ControllerBank = namedtuple("ControllerBank", "kinds cp cs g3 g3n g2 g2n")
+#: what a tick reads or holds: references, the bench's external loads, the held commands u
+#: and loads fl, the clamp-head force history (world z component at xfrc[head_i])
+TickInputs = namedtuple("TickInputs", "ref ref_vel loads has_load u fl head_force has_head "
+                                      "head_i")
+#: what a tick writes: the record (tick, cylinder, quantity), the controller states, the status
+#: row (code, tick, cylinder or warning, pressure)
+Recorder = namedtuple("Recorder", "rec terms record_terms status")
+
+
+@njit(cache=True)
+def control_tick(k, tc, mj, cyl, ctl, inp, out):
+    """Tick k: measure each rod, run its controller, record; u and fl hold for the tick, and so
+    does the external clamp-head force (world z component ``xfrc[head_i]``, positive down)."""
+    if inp.has_head:
+        mj.xfrc[inp.head_i] = -inp.head_force[k]
+    if mj.arm:
+        arm_gravity_loads(mj.qfrc_bias, mj.act_moment, mj.moment_rownnz, mj.moment_rowadr,
+                          mj.moment_colind, cyl.act, inp.fl)
+    pos, vel, pidx, poff = mj.pos, mj.vel, cyl.pidx, cyl.poff
+    rec, cs, hs, u, fl = out.rec, ctl.cs, cyl.hs, inp.u, inp.fl
+    for c in range(ctl.kinds.shape[0]):
+        y = pos[pidx[c]] - poff[c]
+        r = inp.ref[k, c]
+        u[c] = controller_step(ctl.kinds[c], ctl.cp[c], cs[c], ctl.g3, ctl.g3n, ctl.g2,
+                               ctl.g2n, r, y, tc)
+        if inp.has_load:
+            fl[c] = inp.loads[k, c]
+        rec[k, c, R_REF] = r
+        rec[k, c, R_POS] = y
+        rec[k, c, R_VEL] = vel[pidx[c]]
+        rec[k, c, R_REFVEL] = inp.ref_vel[k, c]
+        rec[k, c, R_U] = u[c]
+        rec[k, c, R_P1] = hs[c, S_P1]
+        rec[k, c, R_P2] = hs[c, S_P2]
+        rec[k, c, R_F] = hs[c, S_F]
+        rec[k, c, R_LOAD] = fl[c]
+        if out.record_terms:
+            for j in range(cs.shape[1]):
+                out.terms[k, c, j] = cs[c, j]
+
+
+@njit(cache=True)
+def _physics_step(rates, mj, cyl, inp):
+    apply_forces(cyl.hp, cyl.hs, cyl.nsub, inp.u, mj.pos, mj.vel, cyl.pidx, cyl.poff, cyl.act,
+                 cyl.load_act, inp.fl, mj.ctrl, rates.dt_s)
+
+
+@njit(cache=True)
+def run_ticks(k0, k1, rates, mj, cyl, ctl, inp, out, measured):
+    """Ticks k0 <= k < k1 of one MjData. ``measured``: the caller has already run the first
+    tick's mj_step1 (to give Python controllers the measurement). Stops after a tick whose
+    state fails :func:`rnmujoco.physics.plant.check_state`; returns the number of ticks
+    completed (status[1] = the failing tick)."""
+    for k in range(k0, k1):
+        if not (measured and k == k0):
+            call_mj(mj.step1, mj.model, mj.data)
+        control_tick(k, rates.tc_s, mj, cyl, ctl, inp, out)
+        for s in range(rates.n_sub):
+            if s > 0:
+                call_mj(mj.step1, mj.model, mj.data)
+            _physics_step(rates, mj, cyl, inp)
+            call_mj(mj.step2, mj.model, mj.data)
+        if check_state(cyl.hp, cyl.hs, mj.qpos, mj.qvel, mj.warnings, mj.bad_warnings,
+                       out.status) != OK:
+            out.status[1] = k
+            return k + 1
+    return k1
+
+
+@njit(cache=True)
+def _row_of_batch(b, mj, cyl, ctl, inp, out):
+    """Simulation b's bundles, views into the batch's."""
+    mj_b = MujocoViews(0, 0, 0, 0, mj.pos[b], mj.vel[b], mj.ctrl[b], mj.qpos[b], mj.qvel[b],
+                       mj.qfrc_bias[b], mj.act_moment[b], mj.moment_rownnz, mj.moment_rowadr,
+                       mj.moment_colind, mj.warnings[b], mj.bad_warnings, mj.xfrc[b], mj.arm)
+    cyl_b = CylinderBank(cyl.hp[b], cyl.hs[b], cyl.nsub[b], cyl.pidx, cyl.poff, cyl.act,
+                         cyl.load_act)
+    ctl_b = ControllerBank(ctl.kinds[b], ctl.cp[b], ctl.cs[b], ctl.g3, ctl.g3n, ctl.g2, ctl.g2n)
+    inp_b = TickInputs(inp.ref[:, b], inp.ref_vel[:, b], inp.loads[:, b], inp.has_load, inp.u[b],
+                       inp.fl[b], inp.head_force[:, b], inp.has_head, inp.head_i)
+    out_b = Recorder(out.rec[:, b], out.terms[:, b], out.record_terms, out.status[b])
+    return mj_b, cyl_b, ctl_b, inp_b, out_b
+
+
+@njit(cache=True)
+def batch_control_tick(k, rates, mj, cyl, ctl, inp, out, alive):
+    """:func:`control_tick` for every live simulation b of a batch."""
+    for b in range(ctl.kinds.shape[0]):
+        if alive[b]:
+            mj_b, cyl_b, ctl_b, inp_b, out_b = _row_of_batch(b, mj, cyl, ctl, inp, out)
+            control_tick(k, rates.tc_s, mj_b, cyl_b, ctl_b, inp_b, out_b)
+
+
+@njit(cache=True)
+def batch_apply_forces(rates, mj, cyl, ctl, inp, out, alive):
+    """One physics step's hydraulics for every live simulation (mujoco.batch steps them)."""
+    for b in range(cyl.hp.shape[0]):
+        if alive[b]:
+            mj_b, cyl_b, ctl_b, inp_b, out_b = _row_of_batch(b, mj, cyl, ctl, inp, out)
+            _physics_step(rates, mj_b, cyl_b, inp_b)
+
+
+@njit(cache=True)
+def batch_check(k, mj, cyl, ctl, inp, out, alive):
+    """Check every live simulation after tick k; a failing one is marked dead (status[b])."""
+    for b in range(cyl.hp.shape[0]):
+        if alive[b]:
+            mj_b, cyl_b, ctl_b, inp_b, out_b = _row_of_batch(b, mj, cyl, ctl, inp, out)
+            if check_state(cyl_b.hp, cyl_b.hs, mj_b.qpos, mj_b.qvel, mj_b.warnings,
+                           mj_b.bad_warnings, out_b.status) != OK:
+                out_b.status[1] = k
+                alive[b] = False

@@ -1,0 +1,314 @@
+"""Closed-loop simulation: controllers at the control rate around a plant stepped at the physics
+rate, everything recorded at the control rate (1 kHz by default).
+
+Per control tick k (t = k Tc): ``mj_step1`` (rod positions and velocities at t), read each
+cylinder's rod position, compute u from the reference at t, hold u for Tc / dt physics steps
+(zero-order hold, like a real servo card), with the load of the scenario applied over the tick.
+A run that leaves its physical range stops with :class:`DivergenceError`, which carries the
+recording up to that moment (marked incomplete).
+
+The ticks run in compiled code (:func:`rnmujoco.simulation.core.run_ticks`, which calls MuJoCo's
+``mj_step1``/``mj_step2`` itself), a stretch at a time; the controller and hydraulic objects
+share their state arrays with it, so they show the current state between stretches.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from rnmujoco.control.controllers import Controller
+from rnmujoco.control.controllers.layout import BUILTIN_KINDS, KIND_EXTERNAL, N_CP, N_CS, X_U
+from rnmujoco.errors import ControllerError, DivergenceError
+from rnmujoco.physics.hydraulics import H_IMAX, H_KA
+from rnmujoco.physics.plant import _BAD_WARNINGS, OK, Plant, raise_status
+from rnmujoco.simulation.core import (
+    ControllerBank,
+    CylinderBank,
+    MujocoViews,
+    Rates,
+    Recorder,
+    TickInputs,
+    run_ticks,
+)
+from rnmujoco.simulation.mjffi import mujoco_step_addresses
+
+__all__ = ["Recording", "ClosedLoop", "simulate", "run_loop", "QUANTITIES", "is_compiled"]
+
+K_NO_GRID = np.zeros(8)
+# what a Python controller's recorded terms hold: its command
+EXTERNAL_TERMS = {"u": X_U}
+
+
+def is_compiled(ctl) -> bool:
+    """A built-in controller, stepped by the compiled loop."""
+    return isinstance(ctl, Controller) and ctl.kind in BUILTIN_KINDS
+
+
+def controller_label(ctl) -> str:
+    name = getattr(ctl, "name", None)
+    return name if isinstance(name, str) and name else type(ctl).__name__
+
+# per-cylinder recorded quantities (SI inside; converted to mm, kN, MPa only when written)
+QUANTITIES = ("ref_m", "pos_m", "vel_m_s", "ref_vel_m_s", "u_V", "p1_Pa", "p2_Pa", "force_N",
+              "load_N")
+
+
+@dataclass
+class Recording:
+    """Time series of one run: ``t_s`` and ``data[cylinder][quantity]``; controller terms in
+    ``terms[cylinder][name]``. ``complete`` is False if the run stopped early (``error`` says why)."""
+
+    t_s: np.ndarray
+    data: dict[str, dict[str, np.ndarray]]
+    terms: dict[str, dict[str, np.ndarray]]
+    complete: bool = True
+    error: str | None = None
+    info: dict = field(default_factory=dict)
+
+    @property
+    def cylinders(self) -> tuple[str, ...]:
+        return tuple(self.data)
+
+    def truncated(self, n: int) -> "Recording":
+        return Recording(self.t_s[:n],
+                         {c: {q: v[:n] for q, v in d.items()} for c, d in self.data.items()},
+                         {c: {q: v[:n] for q, v in d.items()} for c, d in self.terms.items()},
+                         self.complete, self.error, self.info)
+
+
+class ClosedLoop:
+    """A closed loop advanced one control tick at a time (``step``) or a stretch of ticks
+    (``advance``), so that several loops can run in lockstep (the 2 x 2 demo). ``simulate``
+    runs one to the end."""
+
+    def __init__(self, plant: Plant, controllers: Mapping[str, Controller],
+                 reference_m: Mapping[str, np.ndarray], reference_vel_m_s: Mapping[str, np.ndarray],
+                 control_period_s: float, load_N: Mapping[str, np.ndarray] | None = None,
+                 record_terms: bool = True, head_force_N: np.ndarray | None = None):
+        self.plant = plant
+        self.controllers = controllers
+        self.tc = control_period_s
+        self.cyls = tuple(controllers)
+        if self.cyls != tuple(plant.cylinders):
+            raise ValueError(f"controllers {self.cyls} must be the plant's cylinders "
+                             f"{plant.cylinders}, in order")
+        self.n = len(next(iter(reference_m.values())))
+        self.n_sub = int(round(control_period_s / plant.dt))
+        if self.n_sub < 1 or abs(self.n_sub * plant.dt - control_period_s) > 1e-12:
+            raise ValueError("control period must be a whole number of physics steps")
+        self.t = np.arange(self.n) * control_period_s
+        nc = len(self.cyls)
+        # tick-major (n, cylinders) arrays: what one tick reads is contiguous
+        tick_major = lambda per_cyl: np.ascontiguousarray(   # noqa: E731
+            np.array([per_cyl[c] for c in self.cyls], dtype=float).T)
+        self.ref = tick_major(reference_m)
+        self.ref_vel = tick_major(reference_vel_m_s)
+        self.has_load = load_N is not None
+        self.load = (tick_major({c: load_N.get(c, np.zeros(self.n)) for c in self.cyls})
+                     if self.has_load else np.zeros((1, nc)))
+        self.rec = np.full((self.n, nc, len(QUANTITIES)), np.nan)   # tick-major: one tick's
+        # record is contiguous (batches write many simulations' ticks in turn)
+        self.record_terms = record_terms
+        # built-in controllers run compiled; any other object (the plug-in protocol,
+        # rnmujoco.controllers.plugins) is called from Python once per tick
+        self.external = {i: controllers[c] for i, c in enumerate(self.cyls)
+                         if not is_compiled(controllers[c])}
+        self.kinds = np.array([KIND_EXTERNAL if i in self.external else controllers[c].kind
+                               for i, c in enumerate(self.cyls)], dtype=np.int64)
+        self.cp = np.zeros((nc, N_CP))
+        self.cs = np.zeros((nc, N_CS))
+        self.term_rec = np.full((self.n if record_terms else 1, nc, N_CS), np.nan)
+        grids = [controllers[c].surfaces() if i not in self.external else
+                 (K_NO_GRID, 2, K_NO_GRID, 2) for i, c in enumerate(self.cyls)]
+        self.g3, self.g3n = max((g[:2] for g in grids), key=lambda g: g[1])
+        self.g2, self.g2n = max((g[2:] for g in grids), key=lambda g: g[1])
+        for i, c in enumerate(self.cyls):
+            ctl = controllers[c]
+            if i in self.external:
+                self._call_external(ctl.reset, c, 0.0, plant.position_m(c))
+                continue
+            ctl.check_dt(control_period_s)
+            ctl.reset(plant.position_m(c))
+            ctl.bind(self.cp[i], self.cs[i])
+        self.arm = hasattr(plant, "gravity_load_forces") and load_N is None
+        # external vertical force on the clamp head (arm cases), written to xfrc_applied
+        self.has_head = head_force_N is not None
+        if self.has_head and not hasattr(plant, "head_body"):
+            raise ValueError("a clamp-head force needs the arm plant")
+        self.head_force = (np.ascontiguousarray(head_force_N, dtype=float) if self.has_head
+                           else np.zeros(1))
+        if self.has_head and len(self.head_force) != self.n:
+            raise ValueError("head_force_N must have one value per control tick")
+        self.head_i = 6 * plant.head_body + 2 if self.has_head else 0
+        self.u = plant._u
+        self.fl = plant._fl
+        self.status = np.zeros(4, dtype=np.int64)
+        self._fn = mujoco_step_addresses()
+        self._bundles = None
+        self.k = 0
+
+    @property
+    def done(self) -> bool:
+        return self.k >= self.n
+
+    @property
+    def data(self) -> dict[str, dict[str, np.ndarray]]:
+        return {c: {q: self.rec[:, i, j] for j, q in enumerate(QUANTITIES)}
+                for i, c in enumerate(self.cyls)}
+
+    @property
+    def terms(self) -> dict[str, dict[str, np.ndarray]]:
+        if not self.record_terms:
+            return {}
+        return {c: {name: self.term_rec[:, i, j] for name, j in
+                    (EXTERNAL_TERMS if i in self.external else
+                     self.controllers[c].term_index).items()} for i, c in enumerate(self.cyls)}
+
+    def _call_external(self, fn, cylinder: str, t_s: float, *args) -> float | None:
+        """Call a Python controller's method; its exception becomes a ControllerError that
+        names the controller, the cylinder and the time."""
+        try:
+            return fn(*args)
+        except Exception as exc:
+            name = controller_label(self.controllers[cylinder])
+            raise ControllerError(
+                f"controller {name!r} (cylinder {cylinder}) raised {type(exc).__name__} at "
+                f"t = {t_s:.4f} s: {exc}", time_s=t_s, cylinder=cylinder,
+                controller=name) from exc
+
+    def _external_tick(self, k: int, pos: np.ndarray) -> None:
+        """The Python controllers' commands for tick k (after its mj_step1), into cs[X_U]."""
+        t = k * self.tc
+        for i, ctl in self.external.items():
+            c = self.cyls[i]
+            y = float(pos[self.plant.pidx[i]] - self.plant.poff[i])
+            u = self._call_external(ctl, c, t, float(self.ref[k, i]), y, self.tc)
+            try:
+                u = float(u)
+            except (TypeError, ValueError):
+                u = math.nan
+            if not math.isfinite(u):
+                name = controller_label(ctl)
+                raise ControllerError(
+                    f"controller {name!r} (cylinder {c}) returned a non-finite command "
+                    f"u = {u!r} V at t = {t:.4f} s", time_s=t, cylinder=c, controller=name)
+            self.cs[i, X_U] = u
+
+    def advance(self, ticks: int) -> None:
+        """Up to ``ticks`` control ticks: measure, control, record, hold u over the physics
+        steps. Raises DivergenceError (with ``.recording``, marked incomplete) if the plant
+        leaves its physical range."""
+        p, d = self.plant, self.plant.d
+        k1 = min(self.n, self.k + ticks)
+        args = self.bundles()
+        if not self.external:
+            k = run_ticks(self.k, k1, *args, False)
+        else:
+            # tick by tick: mj_step1 here, the Python controllers' commands, then the compiled
+            # rest of the tick (control of the built-in ones, record, physics steps)
+            k = self.k
+            try:
+                while k < k1:
+                    mujoco.mj_step1(p.m, d)
+                    self._external_tick(k, p.pos_src)
+                    k = run_ticks(k, k + 1, *args, True)
+                    if self.status[0] != OK:
+                        break
+            except ControllerError as exc:
+                self.k = k
+                exc.recording = self.partial_recording(k, str(exc))
+                raise
+        for i, c in enumerate(self.cyls):
+            p.load_N[c] = float(self.fl[i])
+        self.k = k
+        if self.status[0] != OK:
+            try:
+                raise_status(p, self.status)
+            except DivergenceError as exc:
+                exc.recording = self.partial_recording(k, diverged_message(exc, p.time_s))
+                raise
+
+    def partial_recording(self, k: int, error: str) -> "Recording":
+        """The recording of the first k ticks, marked incomplete with ``error``."""
+        return Recording(self.t, self.data, self.terms, complete=False, error=error,
+                         info=self.limits_info()).truncated(k)
+
+    def bundles(self) -> tuple:
+        """The named bundles the loop kernels take (:mod:`rnmujoco.simulation.core`), views
+        into this loop's arrays and its MjData: (rates, mujoco, cylinders, controllers,
+        inputs, recorder). Made once; the arrays stay where they are."""
+        if self._bundles is None:
+            p, d = self.plant, self.plant.d
+            ints = np.zeros(1, dtype=np.int64)
+            arm = self.arm
+            mj = MujocoViews(
+                self._fn[0], self._fn[1], p.m._address, d._address, p.pos_src, p.vel_src,
+                d.ctrl, d.qpos, d.qvel, d.qfrc_bias, d.actuator_moment if arm else np.zeros(1),
+                d.moment_rownnz if arm else ints, d.moment_rowadr if arm else ints,
+                d.moment_colind if arm else ints, p.warnings, _BAD_WARNINGS,
+                d.xfrc_applied.reshape(-1), arm)
+            self._bundles = (
+                Rates(self.n_sub, p.dt, self.tc), mj,
+                CylinderBank(p.hp, p.hs, p.nsub, p.pidx, p.poff, p.act, p.load_act),
+                ControllerBank(self.kinds, self.cp, self.cs, self.g3, self.g3n, self.g2, self.g2n),
+                TickInputs(self.ref, self.ref_vel, self.load, self.has_load, self.u, self.fl,
+                           self.head_force, self.has_head, self.head_i),
+                Recorder(self.rec, self.term_rec, self.record_terms, self.status))
+        return self._bundles
+
+    def limits_info(self) -> dict:
+        """What the metrics need besides the time series: each controller's output limit (a
+        plug-in's ``output_limit_V``, else the valve's full-current command)."""
+        return {"u_limit_V": {c: self._u_limit(i) for i, c in enumerate(self.cyls)}}
+
+    def _u_limit(self, i: int) -> float:
+        ctl = self.controllers[self.cyls[i]]
+        if i not in self.external:
+            return float(ctl.u_max)
+        limit = getattr(ctl, "output_limit_V", None)
+        if limit is None:
+            limit = getattr(ctl, "u_max", None)
+        if limit is None:
+            hp = self.plant.hp[i]
+            limit = hp[H_IMAX] / hp[H_KA]
+        return float(limit)
+
+    def step(self) -> None:
+        """One control tick (see :meth:`advance`)."""
+        self.advance(1)
+
+    def recording(self) -> Recording:
+        rec = Recording(self.t, self.data, self.terms, info=self.limits_info())
+        return rec if self.done else rec.truncated(self.k)
+
+
+def diverged_message(exc: DivergenceError, time_s: float) -> str:
+    """The ``error`` of a recording that a divergence stopped."""
+    where = f" (cylinder {exc.cylinder})" if exc.cylinder else ""
+    return f"diverged at t = {time_s:.4f} s{where}: {exc}"
+
+
+def simulate(plant: Plant, controllers: Mapping[str, Controller],
+             reference_m: Mapping[str, np.ndarray], reference_vel_m_s: Mapping[str, np.ndarray],
+             control_period_s: float, load_N: Mapping[str, np.ndarray] | None = None,
+             progress: Callable[[int], None] | None = None,
+             record_terms: bool = True, head_force_N: np.ndarray | None = None) -> Recording:
+    """Run the closed loop over the length of the reference arrays (sampled at the control
+    rate). ``load_N`` (bench only) gives the external load FL per tick, ``head_force_N`` (arm
+    only) an external vertical force on the clamp head per tick (positive down)."""
+    return run_loop(ClosedLoop(plant, controllers, reference_m, reference_vel_m_s,
+                               control_period_s, load_N, record_terms, head_force_N), progress)
+
+
+def run_loop(loop: ClosedLoop, progress: Callable[[int], None] | None = None) -> Recording:
+    """Step ``loop`` to its end (``progress(k)`` every 1000 ticks) and return its recording."""
+    while not loop.done:
+        loop.advance(1000)
+        if progress is not None:
+            progress(loop.k)
+    return loop.recording()
