@@ -31,8 +31,8 @@ from rnmujoco.control import fuzzy  # noqa: E402
 from rnmujoco.control.controllers import CONTROLLERS, make_controller  # noqa: E402
 from rnmujoco.params import default_params  # noqa: E402
 from rnmujoco.physics.plant import ArmPlant  # noqa: E402
-from rnmujoco.simulation.runner import make_loop, run_scenario  # noqa: E402
 from rnmujoco.simulation.loop import run_loop  # noqa: E402
+from rnmujoco.simulation.runner import make_loop, run_scenario  # noqa: E402
 from rnmujoco.simulation.scenarios import make_scenario  # noqa: E402
 
 

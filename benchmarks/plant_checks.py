@@ -17,14 +17,17 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from test_plant_physics import _open_loop_arm, _open_loop_bench, _steady_velocity  # noqa: E402
-
 from rnmujoco.analysis import verification as V  # noqa: E402
-from rnmujoco.physics.hydraulics import (leakage_coefficient_m3_s_Pa, natural_frequency_rad_s,  # noqa: E402
-                                 paper_natural_frequency_rad_s, valve_underlap_mA)
-from rnmujoco.physics.oil import at_temperature  # noqa: E402
 from rnmujoco.params import default_params  # noqa: E402
+from rnmujoco.physics.hydraulics import (  # noqa: E402
+    leakage_coefficient_m3_s_Pa,
+    natural_frequency_rad_s,
+    paper_natural_frequency_rad_s,
+    valve_underlap_mA,
+)
+from rnmujoco.physics.oil import at_temperature  # noqa: E402
 from rnmujoco.physics.plant import BenchPlant  # noqa: E402
+from test_plant_physics import _open_loop_arm, _open_loop_bench, _steady_velocity  # noqa: E402
 
 
 def main() -> None:

@@ -19,8 +19,8 @@ import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from rnmujoco.params import default_params  # noqa: E402
 from rnmujoco.experiments.sweep import run_sweep, sweep_specs  # noqa: E402
+from rnmujoco.params import default_params  # noqa: E402
 
 CONTROLLERS = ["pid", "fuzzy-pid", "adrc", "tf-adrc"]
 LOADS = [1000.0 * i / 15 for i in range(16)]

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
+from rnmujoco.errors import DivergenceError
 from rnmujoco.physics.hydraulics import S_P2
 from rnmujoco.simulation.batch import BatchedLoop, run_batch
-from rnmujoco.errors import DivergenceError
 from rnmujoco.simulation.runner import make_loop, run_scenario
 from rnmujoco.simulation.scenarios import make_scenario
 

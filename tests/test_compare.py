@@ -8,10 +8,9 @@ import sys
 import numpy as np
 import pytest
 
-from rnmujoco.experiments.comparison import EXTRA_KEYS, timeseries_columns
 from rnmujoco.analysis.metrics import RECORD_KEYS
+from rnmujoco.experiments.comparison import EXTRA_KEYS, timeseries_columns
 from rnmujoco.physics.plant import ArmPlant
-from rnmujoco.simulation.runner import run_scenario
 from rnmujoco.simulation.scenarios import make_scenario, random_load_history
 
 CASES = ("square", "sine-load", "const-load-sine", "random-load", "arc")
@@ -180,8 +179,8 @@ def test_clamp_head_force_acts_like_the_weight_it_stands_for(params):
     import dataclasses
 
     from rnmujoco.physics.plant import ArmPlant
-    from rnmujoco.simulation.runner import make_loop
     from rnmujoco.simulation.loop import run_loop
+    from rnmujoco.simulation.runner import make_loop
     sc = make_scenario("arc-random-load", None, 1e-3, 0, 500.0)
     n = 4000
     hold = {c: np.full(n, sc.reference_m[c][0]) for c in sc.cylinders}

@@ -8,8 +8,13 @@ import pytest
 
 from rnmujoco.control import fuzzy
 from rnmujoco.control.controllers import CONTROLLERS, make_controller
-from rnmujoco.control.controllers.adrc import (ExtendedStateObserver, TrackingDifferentiator, eso_gains,
-                                       fhan)
+from rnmujoco.control.controllers.adrc import (
+    ExtendedStateObserver,
+    TrackingDifferentiator,
+    eso_gains,
+    fhan,
+)
+from rnmujoco.control.controllers.layout import A_E1, A_V1, A_Z1, C_L1
 from rnmujoco.errors import ParameterError
 from rnmujoco.physics.plant import BenchPlant
 from rnmujoco.simulation.loop import simulate
@@ -199,8 +204,8 @@ def _bench_step(params, name, cylinder="AC", seconds=8.0):
 
 def _arm_step(params, name, step_m=0.02, seconds=20.0, load_kg=500.0):
     """Both rods step by ``step_m`` from the arc's middle pose, held for ``seconds``."""
-    from rnmujoco.physics.plant import ArmPlant
     from rnmujoco.control.trajectory import plan_arc
+    from rnmujoco.physics.plant import ArmPlant
     plan = plan_arc(round_trip=True)
     y0 = {c: float(plan.rod_m(c, np.array([5.0]))[0]) for c in ("AC", "DE")}
     plant = ArmPlant(params, load_kg)
@@ -309,7 +314,6 @@ def test_output_limit_check_ends_the_cli_with_exit_2(compare_error_line):
 
 
 def test_tf_schedule_compensation_is_continuous_bounded_and_reduces_the_error(params):
-    from rnmujoco import kernels as K
     c = make_controller("tf-adrc", params)
     k = params.controller("tf-adrc").schedule_gain
     l1 = c.cp[C_L1]

@@ -9,9 +9,9 @@ import pytest
 
 from rnmujoco.analysis import verification as V
 from rnmujoco.errors import ParameterError
+from rnmujoco.params import load_params
 from rnmujoco.physics.hydraulics import leakage_coefficient_m3_s_Pa, valve_underlap_mA
 from rnmujoco.physics.oil import at_temperature
-from rnmujoco.params import load_params
 
 
 def test_default_leak_is_a_physical_piston_leak(params):

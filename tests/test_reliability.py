@@ -18,8 +18,8 @@ from hypothesis import strategies as st
 
 from rnmujoco import cli
 from rnmujoco.errors import DivergenceError
-from rnmujoco.physics.model import ARM_XML, BENCH_XML
 from rnmujoco.params import SECTIONS
+from rnmujoco.physics.model import ARM_XML, BENCH_XML
 
 KEYS = [(sec, f.name) for sec, cls in SECTIONS.items() for f in cls.__dataclass_fields__.values()]
 hostile_value = st.one_of(

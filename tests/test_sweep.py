@@ -4,8 +4,8 @@ import csv
 
 import pytest
 
-from rnmujoco.experiments import sweep as S
 from rnmujoco.cli import main
+from rnmujoco.experiments import sweep as S
 
 LOADS = [0.0, 500.0, 1000.0]
 CONTROLLERS = ["pid", "tf-adrc"]

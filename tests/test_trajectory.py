@@ -9,9 +9,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from rnmujoco.control.trajectory import (
+    PiecewiseQuintic,
+    heuristic_knot_rates,
+    plan_arc,
+    quintic_coefficients,
+)
 from rnmujoco.errors import ParameterError, StrokeError, WorkspaceError
-from rnmujoco.control.trajectory import (PiecewiseQuintic, heuristic_knot_rates, plan_arc,
-                                 quintic_coefficients)
 
 val = st.floats(-10, 10, allow_nan=False)
 

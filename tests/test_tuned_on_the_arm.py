@@ -5,8 +5,8 @@ rings, and no TF-ADRC input sits in one fuzzy set."""
 import numpy as np
 import pytest
 
-from rnmujoco.control.controllers import CONTROLLERS
 from rnmujoco.analysis.metrics import recording_metrics
+from rnmujoco.control.controllers import CONTROLLERS
 from rnmujoco.simulation.runner import run_scenario
 from rnmujoco.simulation.scenarios import make_scenario
 

@@ -4,8 +4,8 @@ import tomllib
 
 import pytest
 
-from rnmujoco.params import load_params
 from rnmujoco.experiments.tuning import cost, params_to_toml, tune
+from rnmujoco.params import load_params
 
 
 @pytest.fixture(scope="module")

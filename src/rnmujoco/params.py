@@ -14,6 +14,7 @@ import json
 import math
 import re
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -502,13 +503,6 @@ def _check_consistency(sections: dict[str, Any], source: str | None) -> None:
         raise ParameterError(f"{where}oil.viscosity_100c_mm2_s = {o.viscosity_100c_mm2_s:g} must "
                              f"be below oil.viscosity_40c_mm2_s = {o.viscosity_40c_mm2_s:g}")
     s: SimulationParams = sections["simulation"]
-    w_max = max_natural_frequency_rad_s(h, sections["bench"].mass_kg)
-    if w_max * s.timestep_s >= MAX_WH_DT:
-        raise ParameterError(
-            f"{where}simulation.timestep_s = {s.timestep_s:g} is too large for the hydraulic "
-            f"stiffness: the bench's oil spring rings at up to {w_max:.0f} rad/s, "
-            f"wh*dt = {w_max * s.timestep_s:.2f}; allowed: wh*dt < {MAX_WH_DT:g}, i.e. "
-            f"timestep_s < {MAX_WH_DT / w_max:.3g} s")
     u_valve = h.current_limit_mA / h.amplifier_gain_mA_V
     for name, c in sections.items():
         if name.startswith("controllers.") and c.output_limit_V > u_valve * (1 + 1e-6):
@@ -521,12 +515,8 @@ def _check_consistency(sections: dict[str, Any], source: str | None) -> None:
                                                           "controllers.tf-adrc"))]
     for name in adrc_sections:
         c = sections.get(name)
-        if c is not None and c.omega_o_rad_s * s.control_period_s >= 1.5:
-            raise ParameterError(
-                f"{where}{name}.omega_o_rad_s = {c.omega_o_rad_s:g} with control period "
-                f"{s.control_period_s:g} s gives h*omega_o = "
-                f"{c.omega_o_rad_s * s.control_period_s:.2f}; allowed: < 1.5 (the Euler ESO "
-                "diverges at 2)")
+        if c is not None:
+            check_eso_step(c.omega_o_rad_s, s.control_period_s, f"{where}{name}.")
         if c is not None and c.td_h0 <= s.control_period_s:
             raise ParameterError(
                 f"{where}{name}.td_h0 = {c.td_h0:g} s is not above the control period "
@@ -537,23 +527,30 @@ def _check_consistency(sections: dict[str, Any], source: str | None) -> None:
         raise ParameterError(
             f"{where}simulation.control_period_s = {s.control_period_s:g} must be a whole multiple "
             f"of simulation.timestep_s = {s.timestep_s:g}")
+    for check in _REGISTERED_CHECKS:
+        check(sections, where)
 
 
-# Semi-implicit Euler rings unstably at wh*dt = 2; below 1 the frequency error is < 4 %.
-MAX_WH_DT = 1.0
-STROKE_FOR_STABILITY_M = 0.42   # the longer (DE) stroke: the end with the smallest dead volume
+# Checks of relations that need a higher layer (the plant's geometry): registered by the module
+# that knows them (rnmujoco.physics.hydraulics registers the time step against the oil spring),
+# run by every load_params / replace after the checks above.
+_REGISTERED_CHECKS: list[Callable[[dict[str, Any], str], None]] = []
 
 
-def max_natural_frequency_rad_s(h: HydraulicParams, mass_kg: float) -> float:
-    """Largest closed-valve oil-spring frequency of a cylinder moving ``mass_kg``: at a stroke
-    end, where one chamber is down to its dead volume (the stiffest point)."""
-    best = 0.0
-    for y in (0.0, STROKE_FOR_STABILITY_M):
-        v1 = h.dead_volume_cap_m3 + h.area_cap_m2 * y
-        v2 = h.dead_volume_rod_m3 + h.area_rod_m2 * (STROKE_FOR_STABILITY_M - y)
-        k = h.bulk_modulus_Pa * (h.area_cap_m2 ** 2 / v1 + h.area_rod_m2 ** 2 / v2)
-        best = max(best, math.sqrt(k / mass_kg))
-    return best
+def register_check(check: Callable[[dict[str, Any], str], None]) -> None:
+    """Add ``check(sections, where)``, which raises ParameterError for an inconsistent set."""
+    if check not in _REGISTERED_CHECKS:
+        _REGISTERED_CHECKS.append(check)
+
+
+def check_eso_step(omega_o_rad_s: float, h_s: float, where: str) -> None:
+    """The Euler ESO diverges at h omega_o = 2; refuse h omega_o >= 1.5 (one rule, used by the
+    parameters and by the observer itself)."""
+    if omega_o_rad_s * h_s >= 1.5:
+        raise ParameterError(
+            f"{where}omega_o_rad_s = {omega_o_rad_s:g} with control period {h_s:g} s gives "
+            f"h*omega_o = {omega_o_rad_s * h_s:.2f}; allowed: < 1.5 (the Euler ESO diverges "
+            "at 2)")
 
 
 def load_params(path: str | Path | None = None, **overrides: Any) -> Params:

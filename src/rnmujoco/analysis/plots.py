@@ -257,8 +257,6 @@ def comparison_figures(runs, records, out, params=None, seed=None) -> list:
 
 
 # ------------------------------------------------------------------ sweeps
-CTRL_COLORS = {"pid": "tab:blue", "fuzzy-pid": "tab:green", "adrc": "tab:orange",
-               "tf-adrc": "tab:red"}
 SWEEP_METRICS = ("rms_error_mm", "max_ss_error_mm", "vel_rms_error_mm_s", "rms_jerk_m_s3")
 
 

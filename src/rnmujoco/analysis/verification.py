@@ -80,8 +80,8 @@ def linearised_damping(cyl: HydraulicCylinder, y_m: float, p1_Pa: float, p2_Pa: 
     kc2 = ku * (_root_slope(ps - p2_Pa, cr2) + _root_slope(p2_Pa - pt, cr2))
     c_leak, lr = hp[H_CTP], hp[H_LR]
     a1, a2 = cyl.a1, cyl.a2
-    c1 = cyl.beta / (cyl.v01 + a1 * y_m)
-    c2 = cyl.beta / (cyl.v02 + a2 * (cyl.stroke_m - y_m))
+    v1, v2 = cyl.volumes_m3(y_m)
+    c1, c2 = cyl.beta / v1, cyl.beta / v2
     jac = np.array([
         [0.0, 1.0, 0.0, 0.0],
         [0.0, -damping_N_s_m / mass_kg, a1 / mass_kg, -a2 / mass_kg],

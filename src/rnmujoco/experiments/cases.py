@@ -104,6 +104,8 @@ def clean(v):
         return None
     if isinstance(v, (np.floating,)):
         return None if not np.isfinite(v) else float(v)
+    if isinstance(v, np.bool_):
+        return bool(v)
     return v
 
 

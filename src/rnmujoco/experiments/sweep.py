@@ -37,9 +37,9 @@ import numpy as np
 
 from rnmujoco.analysis.metrics import RECORD_KEYS, recording_metrics
 from rnmujoco.errors import DivergenceError, UserError
+from rnmujoco.experiments.cases import case_scenarios, clean
 from rnmujoco.outputs import prepare_output_dir, write_csv, write_json, write_manifest
 from rnmujoco.params import Params
-from rnmujoco.physics.model import CYLINDERS
 
 __all__ = ["RunSpec", "sweep_specs", "run_specs", "run_sweep", "parse_grid", "PINNED_ENV"]
 
@@ -128,12 +128,7 @@ def sweep_specs(case: str, controllers: Sequence, loads_kg: Sequence[float | Non
 
 # ------------------------------------------------------------------ running (on any worker)
 def _scenarios(spec: RunSpec, params: Params):
-    from rnmujoco.simulation.scenarios import make_scenario
-    dt = params.simulation.control_period_s
-    from rnmujoco.simulation.scenarios import is_arm_case
-    if is_arm_case(spec.case):
-        return {"arm": make_scenario(spec.case, None, dt, spec.seed, spec.load_kg)}
-    return {c: make_scenario(spec.case, c, dt, spec.seed) for c in CYLINDERS}
+    return case_scenarios(spec.case, params, spec.seed, spec.load_kg)
 
 
 def _params_for(spec: RunSpec, params: Params) -> Params:
@@ -230,21 +225,12 @@ def _jsonable(res: dict, params: Params) -> dict:
     s = res["spec"]
     return {**asdict(s), "run_id": s.run_id, "params_sha256": params.sha256,
             "status": res["status"], "error": res["error"], "wall_s": res["wall_s"],
-            "records": [{k: _clean(v) for k, v in r.items()} for r in res["records"]]}
+            "records": [{k: clean(v) for k, v in r.items()} for r in res["records"]]}
 
 
 def _failed(spec: RunSpec, params: Params, error: str) -> dict:
     return _jsonable({"spec": spec, "status": "failed", "error": error, "records": [],
                       "wall_s": 0.0}, params)
-
-
-def _clean(v):
-    if isinstance(v, (np.floating, float)):
-        v = float(v)
-        return v if math.isfinite(v) else None
-    if isinstance(v, np.bool_):
-        return bool(v)
-    return v
 
 
 def _task(specs, params, batched, nthread):

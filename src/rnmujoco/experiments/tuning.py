@@ -31,12 +31,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from rnmujoco.analysis.metrics import oscillation_rms
+from rnmujoco.control.controllers import CONTROLLERS
 from rnmujoco.control.controllers.plugins import resolve_controller
 from rnmujoco.errors import DivergenceError, ParameterError, UserError
+from rnmujoco.experiments.cases import case_scenarios
 from rnmujoco.params import Params
-from rnmujoco.physics.model import CYLINDERS
 from rnmujoco.simulation.runner import run_scenario
-from rnmujoco.simulation.scenarios import make_scenario
 
 __all__ = ["SEARCH_SPACES", "cost", "tune", "TuneResult", "params_to_toml"]
 
@@ -86,7 +86,7 @@ def search_space(controller: str, plant: str = "arm",
 
 
 SEARCH_SPACES: dict[str, dict[str, tuple[float, float, bool]]] = {
-    c: search_space(c) for c in ("pid", "fuzzy-pid", "adrc", "tf-adrc")}
+    c: search_space(c) for c in CONTROLLERS}
 
 W_EFFORT, W_SAT, W_RATE, W_OSC, DIVERGED = 50.0, 200.0, 1000.0, 10.0, 1e6
 # ringing is a requirement, not a preference: above 2 mm/s of oscillatory velocity error on an
@@ -97,16 +97,13 @@ OSC_LIMIT_MM_S, W_OSC_LIMIT = 2.0, 500.0
 ARC_LOADS_KG = (0.0, 500.0, 1000.0)
 
 
-def _training_scenarios(case: str, dt: float, seed: int, load_kg: float):
+def _training_scenarios(case: str, params: Params, seed: int):
+    """The scenarios of a training case (cases joined by "+"; "arc-loads": the arc empty, at
+    the nominal and at twice its load), as every command makes them (experiments.cases)."""
     for name in case.split("+"):
-        if name == "arc":
-            yield make_scenario("arc", None, dt, seed, load_kg)
-        elif name == "arc-loads":       # the arc empty, at the nominal and at twice its load
-            for kg in ARC_LOADS_KG:
-                yield make_scenario("arc", None, dt, seed, kg)
-        else:
-            for cyl in CYLINDERS:
-                yield make_scenario(name, cyl, dt, seed)
+        for kg in (ARC_LOADS_KG if name == "arc-loads" else (None,)):
+            yield from case_scenarios("arc" if name == "arc-loads" else name, params, seed,
+                                      kg).values()
 
 
 def training_plants(case: str) -> tuple[str, ...]:
@@ -119,7 +116,7 @@ def training_plants(case: str) -> tuple[str, ...]:
 def _cost_of(params: Params, controller: str, case: str, seed: int) -> float:
     total = 0.0
     dt = params.simulation.control_period_s
-    for sc in _training_scenarios(case, dt, seed, params.arm.clamp_head_load_kg):
+    for sc in _training_scenarios(case, params, seed):
         try:
             rec = run_scenario(sc, controller, params, record_terms=False)
         except DivergenceError:

@@ -36,8 +36,9 @@ import math
 import numpy as np
 from numba import njit
 
-from rnmujoco.errors import DivergenceError
-from rnmujoco.params import HydraulicParams
+from rnmujoco.errors import DivergenceError, ParameterError
+from rnmujoco.params import HydraulicParams, register_check
+from rnmujoco.physics.model import arm_geometry
 
 __all__ = ["HydraulicCylinder", "oil_spring_N_m", "natural_frequency_rad_s", "paper_natural_frequency_rad_s",
            "valve_spool_gain_m_per_mA", "valve_underlap_mA", "leakage_coefficient_m3_s_Pa",
@@ -60,6 +61,14 @@ __all__ = ["HydraulicCylinder", "oil_spring_N_m", "natural_frequency_rad_s", "pa
 
 
 # ---------------------------------------------------------------- the compiled step
+@njit(cache=True)
+def chamber_volumes_m3(v01, v02, a1, a2, stroke, y):
+    """Cap- and rod-side oil volumes [m^3] at rod position y (0 = retracted): the dead volumes
+    plus the swept ones, V1 = V01 + A1 y, V2 = V02 + A2 (stroke - y). The one place they are
+    computed."""
+    return v01 + a1 * y, v02 + a2 * (stroke - y)
+
+
 @njit(cache=True)
 def hydraulic_substeps(hp, dt):
     """Sub-steps keeping the explicit pressure update at <= 0.3 of its stability limit: the
@@ -91,8 +100,7 @@ def cylinder_step(hp, hs, u_V, y_m, ydot_m_s, dt, n):
 
     a1, a2, stroke = hp[H_A1], hp[H_A2], hp[H_STROKE]
     y = min(max(y_m, 0.0), stroke)  # volumes at the stop, however deep the contact
-    v1 = hp[H_V01] + a1 * y
-    v2 = hp[H_V02] + a2 * (stroke - y)
+    v1, v2 = chamber_volumes_m3(hp[H_V01], hp[H_V02], a1, a2, stroke, y)
     beta = hp[H_BETA]
     c1 = beta / v1
     c2 = beta / v2
@@ -201,11 +209,17 @@ def valve_underlap_mA(p: HydraulicParams) -> float:
     return q / (2.0 * valve_flow_coefficient(p) * math.sqrt(0.5 * p.valve_null_leakage_dp_Pa))
 
 
+def volumes_of(p: HydraulicParams, stroke_m: float, y_m: float) -> tuple[float, float]:
+    """:func:`chamber_volumes_m3` of the cylinder described by ``p``."""
+    v1, v2 = chamber_volumes_m3(p.dead_volume_cap_m3, p.dead_volume_rod_m3, p.area_cap_m2,
+                                p.area_rod_m2, stroke_m, y_m)
+    return float(v1), float(v2)
+
+
 def oil_spring_N_m(p: HydraulicParams, stroke_m: float, y_m: float) -> float:
     """Stiffness of the closed-valve cylinder at rod position y: the oil springs of both
     chambers in parallel, k = be (A1^2/V1 + A2^2/V2)."""
-    v1 = p.dead_volume_cap_m3 + p.area_cap_m2 * y_m
-    v2 = p.dead_volume_rod_m3 + p.area_rod_m2 * (stroke_m - y_m)
+    v1, v2 = volumes_of(p, stroke_m, y_m)
     return p.bulk_modulus_Pa * (p.area_cap_m2 ** 2 / v1 + p.area_rod_m2 ** 2 / v2)
 
 
@@ -220,8 +234,7 @@ def paper_natural_frequency_rad_s(p: HydraulicParams, stroke_m: float, y_m: floa
     """The paper's eq 18 form: wh = sqrt(4 be A1 Am / (Ve M)), Am = (A1 + A2)/2,
     Ve = 2 (V1 + V2 R^2) / (1 + R^3)."""
     r = p.area_ratio
-    v1 = p.dead_volume_cap_m3 + p.area_cap_m2 * y_m
-    v2 = p.dead_volume_rod_m3 + p.area_rod_m2 * (stroke_m - y_m)
+    v1, v2 = volumes_of(p, stroke_m, y_m)
     ve = 2.0 * (v1 + v2 * r * r) / (1.0 + r ** 3)
     am = 0.5 * (p.area_cap_m2 + p.area_rod_m2)
     return math.sqrt(4.0 * p.bulk_modulus_Pa * p.area_cap_m2 * am / (ve * mass_kg))
@@ -332,11 +345,15 @@ class HydraulicCylinder:
                 "leakage_J": float(hs[S_ELEAK]), "rod_work_J": float(hs[S_EROD]),
                 "boundary_J": float(hs[S_EBND]), "clamp_J": float(hs[S_ECLAMP])}
 
+    def volumes_m3(self, y_m: float) -> tuple[float, float]:
+        """Chamber volumes (V1, V2) [m^3] at rod position y (:func:`chamber_volumes_m3`)."""
+        v1, v2 = chamber_volumes_m3(self.v01, self.v02, self.a1, self.a2, self.stroke_m, y_m)
+        return float(v1), float(v2)
+
     def stored_energy_J(self, y_m: float) -> float:
         """Compression energy of both chambers, sum of V P^2 / (2 be), at rod position y."""
         y = min(max(y_m, 0.0), self.stroke_m)
-        v1 = self.v01 + self.a1 * y
-        v2 = self.v02 + self.a2 * (self.stroke_m - y)
+        v1, v2 = self.volumes_m3(y)
         return (v1 * self.p1_Pa ** 2 + v2 * self.p2_Pa ** 2) / (2.0 * self.beta)
 
     # ------------------------------------------------------------------ physics
@@ -356,3 +373,32 @@ class HydraulicCylinder:
             raise DivergenceError(f"cylinder {self.name}: chamber pressure became non-finite",
                                   time_s=math.nan, cylinder=self.name, quantity="pressure")
         return f
+
+
+# ---------------------------------------------------------------- a parameter check
+# Semi-implicit Euler rings unstably at wh*dt = 2; below 1 the frequency error is < 4 %.
+MAX_WH_DT = 1.0
+
+
+def max_natural_frequency_rad_s(p: HydraulicParams, mass_kg: float) -> float:
+    """Largest closed-valve oil-spring frequency of a cylinder moving ``mass_kg``, over both
+    cylinders' strokes (read from the MJCF) and both stroke ends, where one chamber is down to
+    its dead volume (the stiffest points)."""
+    geo = arm_geometry()
+    return max(natural_frequency_rad_s(p, stroke, y, mass_kg)
+               for stroke in (geo.ac_stroke_m, geo.de_stroke_m) for y in (0.0, stroke))
+
+
+def _check_timestep(sections, where: str) -> None:
+    """simulation.timestep_s against the stiffest oil spring (the bench's moving mass)."""
+    s, h = sections["simulation"], sections["hydraulics"]
+    w_max = max_natural_frequency_rad_s(h, sections["bench"].mass_kg)
+    if w_max * s.timestep_s >= MAX_WH_DT:
+        raise ParameterError(
+            f"{where}simulation.timestep_s = {s.timestep_s:g} is too large for the hydraulic "
+            f"stiffness: the bench's oil spring rings at up to {w_max:.0f} rad/s, "
+            f"wh*dt = {w_max * s.timestep_s:.2f}; allowed: wh*dt < {MAX_WH_DT:g}, i.e. "
+            f"timestep_s < {MAX_WH_DT / w_max:.3g} s")
+
+
+register_check(_check_timestep)

@@ -150,6 +150,7 @@ class ClosedLoop:
         self.status = np.zeros(4, dtype=np.int64)
         self._fn = mujoco_step_addresses()
         self._bundles = None
+        self._tick_fn = None
         self.k = 0
 
     @property
@@ -216,7 +217,7 @@ class ClosedLoop:
                 while k < k1:
                     mujoco.mj_step1(p.m, d)
                     self._external_tick(k, p.pos_src)
-                    k = run_ticks(k, k + 1, *args, True)
+                    k = self._one_tick(k, args)
                     if self.status[0] != OK:
                         break
             except ControllerError as exc:
@@ -232,6 +233,21 @@ class ClosedLoop:
             except DivergenceError as exc:
                 exc.recording = self.partial_recording(k, diverged_message(exc, p.time_s))
                 raise
+
+    def _one_tick(self, k: int, args: tuple) -> int:
+        """run_ticks for tick k only (after the Python controllers), through the compiled
+        entry point once its signature is known: the dispatcher's type matching of the six
+        bundles costs about 13 us per call, more than the tick itself."""
+        fn = self._tick_fn
+        if fn is not None:
+            return fn(k, k + 1, *args, True)
+        k1 = run_ticks(k, k + 1, *args, True)
+        try:
+            sig = tuple(run_ticks.typeof_pyval(a) for a in (k, k + 1, *args, True))
+            self._tick_fn = run_ticks.overloads[sig].entry_point
+        except (KeyError, TypeError):
+            self._tick_fn = run_ticks       # keep the dispatcher
+        return k1
 
     def partial_recording(self, k: int, error: str) -> "Recording":
         """The recording of the first k ticks, marked incomplete with ``error``."""

@@ -74,8 +74,8 @@ from rnmujoco.control.controllers.layout import (
     saturate,
 )
 from rnmujoco.control.fuzzy import tf_fuzzy
-from rnmujoco.errors import ParameterError
 from rnmujoco.params import ADRCParams
+from rnmujoco.params import check_eso_step as _check_eso_step
 
 from .base import Controller
 
@@ -108,10 +108,8 @@ def eso_gains(omega_o: float) -> tuple[float, float, float, float]:
 
 
 def check_eso_step(omega_o: float, h: float) -> None:
-    if h * omega_o >= 1.5:
-        raise ParameterError(
-            f"ESO bandwidth omega_o = {omega_o:g} rad/s with control period {h:g} s gives "
-            f"h*omega_o = {h * omega_o:.2f}; allowed: < 1.5 (the Euler ESO diverges at 2)")
+    """:func:`rnmujoco.params.check_eso_step` (the one rule) for an observer built directly."""
+    _check_eso_step(omega_o, h, "ESO bandwidth ")
 
 
 class ExtendedStateObserver:

@@ -34,13 +34,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from rnmujoco.control.controllers import CONTROLLERS
 from rnmujoco.control.controllers.layout import BUILTIN_KINDS
 from rnmujoco.errors import UserError
 
 __all__ = ["ControllerChoice", "resolve_controller", "resolve_controllers", "load_plugin",
            "is_controller_object", "BUILTIN_NAMES"]
 
-BUILTIN_NAMES = ("pid", "fuzzy-pid", "adrc", "tf-adrc")
+# the built-in controllers, in the order every table lists them (defined by the registry)
+BUILTIN_NAMES = tuple(CONTROLLERS)
 SCALES = ("log", "linear")
 
 
