@@ -5,7 +5,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 R=.venv/bin/rnmujoco
 O=${1:-out}
-$R compare --case all --out "$O/compare-all"
+# the four built-ins and the plug-in example, tuned alike (README's five-row table)
+$R compare --case all --controllers all,examples/sliding_mode.py:SlidingMode --out "$O/compare-all"
 $R compare --case square --params params/paper.toml --no-plots --out "$O/compare-paper"
 $R compare --case all --versus params/paper-gains.toml --no-plots --out "$O/compare-versus"
 $R compare --case arc --params params/adrc-start-fix.toml --no-plots --out "$O/startfix"

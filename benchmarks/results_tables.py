@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-CONTROLLERS = ("pid", "fuzzy-pid", "adrc", "tf-adrc")
+CONTROLLERS = ["pid", "fuzzy-pid", "adrc", "tf-adrc"]   # plus any plug-in in the records
 
 
 def _select(records, **kw):
@@ -103,11 +103,36 @@ def osc_over_conditions(sweep_csv: Path) -> str:
     return "\n".join(out)
 
 
+def headline(records) -> str:
+    """The README's results table: arc tracking, oscillation and DE saturation, bench errors."""
+    head = ("| controller | arc: RMS error AC / DE (mm) | arc: oscillation `osc_vel_rms_mm_s` "
+            "AC / DE (mm/s) | arc: DE at the ±333 V limit (% of time) | square: max ss error "
+            "(mm) | random load: RMS error (mm) | const load: RMS error (mm) |\n" + "|---" * 7
+            + "|")
+    out = [head]
+    for c in CONTROLLERS:
+        arc = {r["cylinder"]: r for r in _select(records, case="arc", controller=c)}
+        if not arc:
+            continue
+        cells = [f"{arc['AC']['rms_error_mm']:.2f} / {arc['DE']['rms_error_mm']:.2f}",
+                 f"{arc['AC']['osc_vel_rms_mm_s']:.2f} / {arc['DE']['osc_vel_rms_mm_s']:.2f}",
+                 f"{arc['DE']['u_sat_pct']:.2f}",
+                 f"{_mean(_select(records, case='square', controller=c), 'max_ss_error_mm', True):.2f}",
+                 f"{_mean(_select(records, case='random-load', controller=c), 'rms_error_mm'):.2f}",
+                 f"{_mean(_select(records, case='const-load-sine', controller=c), 'rms_error_mm'):.2f}"]
+        out.append(f"| `{c}` | " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
 def main() -> None:
     compare_dir = Path(sys.argv[1] if len(sys.argv) > 1 else "out/compare-all")
     fix_dir = Path(sys.argv[2] if len(sys.argv) > 2 else "out/startfix")
     sweep_dir = Path(sys.argv[3] if len(sys.argv) > 3 else "out/sweep-osc")
     records = json.loads((compare_dir / "metrics.json").read_text())
+    CONTROLLERS.extend(c for c in dict.fromkeys(r["controller"] for r in records)
+                       if c not in CONTROLLERS)
+    print(headline(records))
+    print()
     print(glance(records))
     print()
     print(arm_table(records))

@@ -20,8 +20,11 @@ import math
 class SlidingMode:
     name = "sliding-mode"
     output_limit_V = 333.333
-    # defaults of the [plugins.sliding-mode] table of a parameters file
-    parameters = {"lam_1_s": 20.0, "kp_V_per_V": 4.0, "ks_V": 20.0, "phi_V": 2.0,
+    # defaults of the [plugins.sliding-mode] table of a parameters file: tuned like the four
+    # built-ins (rnmujoco tune --controller examples/sliding_mode.py:SlidingMode --case arc-loads
+    # --budget 300 --seed 0: J 90,235 -> 600.3 from lam 20, kp 4, ks 20, phi 2)
+    parameters = {"lam_1_s": 166.2544396062855, "kp_V_per_V": 0.48788078805184293,
+                  "ks_V": 2.546828985801434, "phi_V": 0.7830313762994348,
                   "rate_filter_s": 0.005}
     # for `rnmujoco tune`: (low, high, scale)
     search_space = {"lam_1_s": (1.0, 200.0, "log"), "kp_V_per_V": (0.1, 100.0, "log"),

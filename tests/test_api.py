@@ -82,24 +82,34 @@ def test_bad_arguments_raise_the_message_the_cli_prints(tmp_path, capsys):
             rnmujoco.simulate(**kwargs)
 
 
-@pytest.mark.skipif(os.environ.get("RNMUJOCO_SKIP_WHEEL") == "1", reason="RNMUJOCO_SKIP_WHEEL=1")
-def test_an_installed_wheel_finds_its_models_and_runs(tmp_path):
-    """pip install of the wheel (not the editable checkout): the MJCF files are package data."""
-    wheels = tmp_path / "wheels"
-    r = subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "-w",
-                        str(wheels), str(ROOT)], capture_output=True, text=True)
+def test_pip_install_into_a_fresh_venv_runs_the_demo_from_another_directory(tmp_path):
+    """``pip install .`` (not editable) into a new venv, then ``rnmujoco demo`` elsewhere: the
+    MJCF files and the parameter data are package data. The venv borrows this environment's
+    third-party packages through a path file (its own site-packages, with rnmujoco, comes
+    first), so the test needs no network for them."""
+    import sysconfig
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+    py = venv / "bin" / "python"
+    site = Path(subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()"
+                                "['purelib'])"], capture_output=True, text=True,
+                               check=True).stdout.strip())
+    (site / "borrowed_deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    r = subprocess.run([str(py), "-m", "pip", "install", "--quiet", "--no-deps", str(ROOT)],
+                       capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-2000:]
-    (wheel,) = wheels.glob("rnmujoco-*.whl")
-    site = tmp_path / "site"
-    r = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps",
-                        "--target", str(site), str(wheel)], capture_output=True, text=True)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "RNMUJOCO_MODELS")}
+    where = subprocess.run([str(py), "-c", "import rnmujoco.physics.model as m; "
+                            "print(m.ARM_XML)"], capture_output=True, text=True, env=env,
+                           cwd=elsewhere)
+    assert where.returncode == 0 and where.stdout.startswith(str(site)), where
+    r = subprocess.run([str(venv / "bin" / "rnmujoco"), "demo", "--duration", "1", "--width",
+                        "320", "--height", "180", "--out", "arc.mp4"], capture_output=True,
+                       text=True, env=env, cwd=elsewhere)
     assert r.returncode == 0, r.stderr[-2000:]
-    code = ("import rnmujoco, rnmujoco.physics.model as m; "
-            "assert m.ARM_XML.is_file() and m.BENCH_XML.is_file(); "
-            f"assert str(m.ARM_XML).startswith({str(site)!r}), m.ARM_XML; "
-            "r = rnmujoco.simulate('square', 'pid'); assert r.complete; print('ok')")
-    env = {**os.environ, "PYTHONPATH": str(site)}
-    env.pop("RNMUJOCO_MODELS", None)
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
-                       cwd=tmp_path)
-    assert r.returncode == 0 and "ok" in r.stdout, r.stderr[-2000:]
+    assert (elsewhere / "arc.mp4").stat().st_size > 1000 and (elsewhere / "arc.png").is_file()
+    r = subprocess.run([str(py), "-m", "rnmujoco", "--version"], capture_output=True,
+                       text=True, env=env, cwd=elsewhere)
+    assert r.returncode == 0 and r.stdout.startswith("rnmujoco "), r

@@ -60,3 +60,32 @@ def test_loops_of_different_lengths_are_refused(params):
     b = make_loop(make_scenario("square", "AC", 1e-3, 0), "pid", params)
     with pytest.raises(ValueError, match="share"):
         BatchedLoop([a, b])
+
+
+def test_a_simulation_that_mujoco_resets_is_reported_with_its_warning(params):
+    """MuJoCo resets an MjData whose state turned unphysical (here a NaN joint position
+    injected after 1 s): its clock drops back, the batch notices, names the warning, and the
+    other simulation runs on unchanged."""
+    scenarios = [make_scenario("arc", None, 1e-3, 0, kg) for kg in (0.0, 500.0)]
+    batch = BatchedLoop([make_loop(sc, "pid", params) for sc in scenarios])
+
+    def inject(k):
+        if k == 1000:
+            batch.qpos[0, 0] = np.nan
+    first, second = batch.run(inject)
+    assert isinstance(first, DivergenceError) and first.quantity == "mjWARN_BADQPOS"
+    assert "t = 1.0010 s" in str(first) and len(first.recording.t_s) == 1001
+    assert first.recording.complete is False
+    _assert_same(run_scenario(scenarios[1], "pid", params, record_terms=False), second)
+
+
+def test_friction_on_and_off_side_by_side_in_one_batch(params):
+    """Per-simulation parameters reach the batch: seal friction on in one simulation (MuJoCo
+    frictionloss plus the compiled Stribeck excess), off in the other, each bit for bit its
+    serial run, and the two differ."""
+    sc = make_scenario("square", "AC", 1e-3, 0)
+    on, off = (params.replace("friction", enabled=e) for e in (1, 0))
+    out = run_batch([sc, sc], ["pid", "pid"], [on, off])
+    _assert_same(run_scenario(sc, "pid", on, record_terms=False), out[0])
+    _assert_same(run_scenario(sc, "pid", off, record_terms=False), out[1])
+    assert not np.array_equal(out[0].data["AC"]["force_N"], out[1].data["AC"]["force_N"])

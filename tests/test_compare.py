@@ -2,6 +2,7 @@
 
 import csv
 import json
+import re
 import subprocess
 import sys
 
@@ -53,12 +54,29 @@ def test_compare_all_writes_every_file(compare_all):
 
 
 def test_report_numbers_come_from_the_run(compare_all):
-    """Every number in the Table 4 rows is the run's metric (or the paper's cited value)."""
+    """Every number in the report's Table 4 rows is the run's metric (ours) or the paper's
+    cited value (data/paper_table4.csv), cell by cell."""
+    from rnmujoco.analysis.report import paper_table4
     records = json.loads((compare_all / "metrics.json").read_text())
     report = (compare_all / "report.md").read_text()
-    r = next(x for x in records if x["case"] == "square" and x["controller"] == "adrc"
-             and x["cylinder"] == "DE" and x["direction"] == "retraction")
-    assert f"{r['max_ss_error_mm']:.2f}" in report
+    paper = paper_table4()
+    rows = [line for line in report.splitlines()
+            if re.match(r"^\| (pid|fuzzy-pid|adrc|tf-adrc) \| (AC|DE) \| [-\d.]+ / ", line)]
+    rows = rows[:8]                     # the first table: Table 4 layout
+    assert len(rows) == 8
+    keys = ("response_time_s", "max_ss_error_mm", "mean_ss_error_mm")
+    for line in rows:
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        ctrl, cyl, rest = cells[0], cells[1], cells[2:]
+        rec = {d: next(r for r in records if r["case"] == "square" and r["controller"] == ctrl
+                       and r["cylinder"] == cyl and r["direction"] == d)
+               for d in ("extension", "retraction")}
+        for i, key in enumerate(keys):
+            ours = f"{rec['extension'][key]:.2f} / {rec['retraction'][key]:.2f}"
+            theirs = (f"{paper[(ctrl, cyl, 'extension')][key]:.2f} / "
+                      f"{paper[(ctrl, cyl, 'retraction')][key]:.2f}")
+            assert rest[2 * i] == ours, (ctrl, cyl, key)
+            assert rest[2 * i + 1] == theirs, (ctrl, cyl, key)
 
 
 def test_same_seed_gives_identical_metrics_in_fresh_processes(tmp_path):

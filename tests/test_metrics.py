@@ -80,3 +80,37 @@ def test_saturation_percentage_counts_samples_at_the_limit():
     u = np.array([0.0, 100.0, 333.333, -333.333, 333.0, -200.0, 10.0, 333.2])
     assert saturation_pct(u, 333.333) == pytest.approx(100 * 4 / 8)
     assert math.isnan(saturation_pct(u, None))
+
+
+def test_jerk_metric_is_the_rms_third_derivative_of_position():
+    """v = A w cos(w t): the jerk is -A w^3 cos(w t), RMS A w^3 / sqrt(2)."""
+    t = np.arange(0, 10.0 + 1e-12, 1e-3)
+    a, w = 0.01, 2 * np.pi
+    y = a * np.sin(w * t)
+    v = a * w * np.cos(w * t)
+    m = tracking_metrics(t, y, y, v, v)
+    assert m["rms_jerk_m_s3"] == pytest.approx(a * w ** 3 / np.sqrt(2), rel=1e-4)
+    assert m["vel_rms_error_mm_s"] == 0.0 and m["osc_vel_rms_mm_s"] == 0.0
+
+
+def test_load_events_are_found_in_the_recorded_load_history(params, monkeypatch):
+    """recording_metrics finds the bench load's steps (jumps > 1 kN) in the scenario's load
+    history itself and hands them to every step's metrics, which end the settling window there."""
+    from rnmujoco.analysis import metrics as M
+    from rnmujoco.simulation.runner import run_scenario
+    from rnmujoco.simulation.scenarios import make_scenario
+    sc = make_scenario("square", "AC", 1e-3, 0)     # 30 kN pulses at 7 and 15 s
+    rec = run_scenario(sc, "pid", params, record_terms=False)
+    jumps = np.flatnonzero(np.abs(np.diff(sc.load_N["AC"])) > 1e3) + 1
+    assert len(jumps) == 4 and sc.steps
+    seen = []
+    real = M.step_metrics
+
+    def spy(t, y, r, t0, t1, load_events=()):
+        seen.append(list(load_events))
+        return real(t, y, r, t0, t1, load_events)
+    monkeypatch.setattr(M, "step_metrics", spy)
+    M.recording_metrics(rec, sc)
+    assert len(seen) == len(sc.steps)
+    assert all(e == [float(rec.t_s[j]) for j in jumps] for e in seen)
+    assert seen[0] == pytest.approx([7.0, 7.5, 15.0, 15.5])

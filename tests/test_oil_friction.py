@@ -73,14 +73,22 @@ def test_valve_command_below_breakaway_leaves_the_rod_at_rest(params):
 
 
 def test_friction_slows_a_sliding_rod_by_the_coulomb_force(params):
-    speeds = []
+    """Steady sliding at a fixed valve opening: with friction the rod force exceeds the
+    frictionless one by the Coulomb force plus the seals' viscous force (far above the
+    Stribeck speed, the break-away excess has faded out), within 1 %."""
+    out = {}
     for friction in (False, True):
         plant = BenchPlant(params, "AC", friction=friction)
         plant.reset(0.03)
         for _ in range(int(1.0 / plant.dt)):
             plant.step(150.0)
-        speeds.append(plant.velocity_m_s())
-    assert 0 < speeds[1] < speeds[0]
+        v = plant.velocity_m_s()
+        out[friction] = (v, plant.hydraulics["AC"].force_N)
+    f = params.friction
+    (v0, f0), (v1, f1) = out[False], out[True]
+    assert v1 > 5 * f.stribeck_velocity_m_s and 0 < v1 < v0   # exp(-25): faded out
+    dry = f1 - f0 - f.viscous_N_s_m * v1
+    assert dry == pytest.approx(f.coulomb_N, rel=0.01)
 
 
 def test_compare_over_temperatures_writes_the_robustness_table(tmp_path):

@@ -160,6 +160,7 @@ def test_tune_a_plugin_over_its_declared_search_space(params, tmp_path):
     toml.write_text(params_to_toml(res))
     assert "[plugins.sliding-mode]" in toml.read_text()
     back = rnmujoco.load_params(toml)
+    assert all(type(v) is float for v in back.plugin("sliding-mode").values())
     assert back.plugin("sliding-mode")["lam_1_s"] == pytest.approx(res.values["lam_1_s"])
     # the tuned file reproduces the tuned cost
     from rnmujoco.experiments.tuning import cost
@@ -193,3 +194,17 @@ def test_plugin_parameters_are_checked_against_its_declared_keys(tmp_path):
     bad.write_text("[plugins.x]\nk = nan\n")
     with pytest.raises(rnmujoco.ParameterError, match="plugins.x.k = nan is not allowed"):
         rnmujoco.load_params(bad)
+
+
+def test_compare_with_all_and_the_example_gives_five_rows(tmp_path):
+    out = tmp_path / "five"
+    assert main(["compare", "--case", "arc", "--controllers", f"all,{SLIDING}", "--no-plots",
+                 "--out", str(out)]) == 0
+    records = json.loads((out / "metrics.json").read_text())
+    assert [r["controller"] for r in records][::2] == ["pid", "fuzzy-pid", "adrc", "tf-adrc",
+                                                       "sliding-mode"]
+    report = (out / "report.md").read_text()
+    assert "| arc | sliding-mode |" in report and (out / "timeseries" /
+                                                   "arc-sliding-mode.csv").is_file()
+    sm = [r for r in records if r["controller"] == "sliding-mode"]
+    assert all(r["complete"] and r["osc_vel_rms_mm_s"] < 2.0 for r in sm)   # tuned: no ringing

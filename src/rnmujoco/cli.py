@@ -86,6 +86,21 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--debug", action="store_true", help="show tracebacks on errors")
 
 
+def _add_overload(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--allow-overload", action="store_true",
+                   help="run a clamp-head load above the arm's static capacity (about 4075 kg "
+                        "on the arc) with a warning, instead of refusing it")
+
+
+def _load_params(args):
+    """--params, with --allow-overload applied (arm.allow_overload = 1)."""
+    from rnmujoco.params import load_params
+    params = load_params(args.params)
+    if getattr(args, "allow_overload", False):
+        params = params.replace("arm", allow_overload=1)
+    return params
+
+
 def build_parser() -> argparse.ArgumentParser:
     from rnmujoco.control.trajectory import (
         DEFAULT_DURATION_S,
@@ -168,6 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--versus", metavar="FILE", default=None,
                    help="also run with this parameters file (e.g. params/paper.toml) into "
                         "DIR/versus and put both side by side in report.md")
+    _add_overload(p)
     _add_common(p)
     p.set_defaults(func=_cmd_compare)
 
@@ -199,6 +215,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--serial", action="store_true",
                    help="run each task's runs one after another instead of batched")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    _add_overload(p)
     _add_common(p)
     p.set_defaults(func=_cmd_sweep)
 
@@ -219,6 +236,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fps", type=_finite("fps", 0.0, lo_open=True), default=30.0)
     p.add_argument("--duration", type=_finite("duration", 0.0, lo_open=True), default=None,
                    help="seconds of the 20 s round trip to render (default: all)")
+    _add_overload(p)
     _add_common(p)
     p.set_defaults(func=_cmd_demo)
     return parser
@@ -308,9 +326,14 @@ def _cmd_compare(args) -> int:
 
     cases = resolve_cases(args.case)
     controllers = resolve_controllers(args.controllers)
-    params = load_params(args.params)
+    params = _load_params(args)
     if args.friction is not None:
         params = params.replace("friction", enabled=1 if args.friction == "on" else 0)
+    from rnmujoco.simulation.scenarios import is_arm_case
+    if args.load_kg is not None and not any(is_arm_case(c) for c in cases):
+        raise UserError(f"--load-kg {args.load_kg:g} does not apply to the bench cases "
+                        f"{', '.join(cases)}; allowed: --load-kg with an arm case (arc, "
+                        "arc-random-load)")
     temps = args.temperature_c or [params.oil.temperature_c]
     load = params.arm.clamp_head_load_kg if args.load_kg is None else args.load_kg
     from rnmujoco.outputs import prepare_output_dir
@@ -351,7 +374,6 @@ def _cmd_compare(args) -> int:
 def _cmd_sweep(args) -> int:
     from rnmujoco.experiments.comparison import resolve_controllers
     from rnmujoco.experiments.sweep import parse_grid, run_sweep, sweep_specs
-    from rnmujoco.params import load_params
     from rnmujoco.simulation.scenarios import SCENARIOS, is_arm_case
 
     if args.case not in SCENARIOS:
@@ -365,7 +387,7 @@ def _cmd_sweep(args) -> int:
         raise UserError(f"--scheduler {args.scheduler!r} is not a Dask address; allowed: "
                         "tcp://HOST:PORT (or tls://, ucx://)")
     controllers = resolve_controllers(args.controllers)
-    params = load_params(args.params)
+    params = _load_params(args)
     if not arm:
         loads = [None]                      # the bench has no clamp head
     else:
@@ -409,10 +431,9 @@ def _file_part(label: str) -> str:
 
 def _cmd_demo(args) -> int:
     from rnmujoco.outputs import check_writable_file
-    from rnmujoco.params import load_params
     from rnmujoco.render import run_demo
 
-    params = load_params(args.params)
+    params = _load_params(args)
     load = params.arm.clamp_head_load_kg if args.load_kg is None else args.load_kg
     if args.fps > 240:
         raise UserError(f"fps {args.fps:g} is not allowed; allowed: up to 240")
@@ -459,7 +480,13 @@ def _cmd_demo(args) -> int:
     return 3 if result.diverged else 0
 
 
+def _cli_warning(message, category, filename, lineno, file=None, line=None):
+    sys.stderr.write(f"rnmujoco: warning: {message}\n")
+
+
 def main(argv: list[str] | None = None) -> int:
+    import warnings
+    warnings.showwarning = _cli_warning
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -103,7 +103,11 @@ class BenchParams:
 
 @dataclass(frozen=True)
 class ArmParams:
+    """The arm's clamp-head load. A load above the static capacity along the arc (what the
+    cylinders can hold with supply pressure) is refused unless ``allow_overload`` = 1."""
+
     clamp_head_load_kg: float = _spec(0.0, 1e5, "kg", lo_open=False)
+    allow_overload: int = _spec(0, 1, "0/1", lo_open=False, integer=True)
 
 
 @dataclass(frozen=True)
@@ -396,8 +400,9 @@ def _plugin_tables(layers: list[dict[str, dict[str, Any]]], source: str | None,
                         f"{source or 'parameters'}{f' line {line}' if line else ''}: "
                         f"{section}.{key} = {value!r} is not allowed; allowed: a finite number, "
                         "a string or a boolean")
-                out.setdefault(name, {})[key] = float(value) if isinstance(value, int) and \
-                    not isinstance(value, bool) else value
+                # numbers as plain floats (numpy scalars too), so they print as TOML
+                out.setdefault(name, {})[key] = (value if isinstance(value, (str, bool))
+                                                 else float(value))
     return out
 
 

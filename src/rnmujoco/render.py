@@ -140,7 +140,7 @@ def run_demo(params, controllers: list, load_kg: float, out: Path, width: int, h
     from rnmujoco.outputs import atomic_path
     from rnmujoco.physics.model import ARM_XML, _compiled
     from rnmujoco.simulation.runner import make_loop
-    from rnmujoco.simulation.scenarios import make_scenario
+    from rnmujoco.simulation.scenarios import check_arm_load, make_scenario
     if not 1 <= len(controllers) <= 4:
         from rnmujoco.errors import UserError
         raise UserError(f"{len(controllers)} controllers given to the demo; allowed: 1 to 4 "
@@ -150,6 +150,7 @@ def run_demo(params, controllers: list, load_kg: float, out: Path, width: int, h
     grid = len(controllers) > 1
     check_video_size(_compiled(str(ARM_XML)), width, height, grid)  # before any work
     scenario = make_scenario("arc", None, params.simulation.control_period_s, 0, load_kg)
+    check_arm_load(params, load_kg)
     loops = [make_loop(scenario, c, params) for c in choices]
     pw, ph = (width // 2, height // 2) if grid else (width, height)
     plan_xy = np.column_stack(scenario.plan.head_xy(np.linspace(0, scenario.plan.duration_s, 80)))

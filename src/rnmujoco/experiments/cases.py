@@ -20,7 +20,13 @@ from rnmujoco.params import Params
 from rnmujoco.physics.model import CYLINDERS
 from rnmujoco.simulation.loop import Recording
 from rnmujoco.simulation.runner import run_scenario
-from rnmujoco.simulation.scenarios import SCENARIOS, Scenario, is_arm_case, make_scenario
+from rnmujoco.simulation.scenarios import (
+    SCENARIOS,
+    Scenario,
+    check_arm_load,
+    is_arm_case,
+    make_scenario,
+)
 
 __all__ = ["Run", "case_scenarios", "run_case", "clean", "TS_QUANTITIES", "EXTRA_KEYS",
            "RUN_RECORD_KEYS", "timeseries_columns", "timeseries_table", "check_case"]
@@ -49,7 +55,9 @@ def case_scenarios(case: str, params: Params, seed: int = 0,
     dt = params.simulation.control_period_s
     if is_arm_case(case):
         kg = params.arm.clamp_head_load_kg if load_kg is None else load_kg
-        return {"arm": make_scenario(case, None, dt, seed, kg)}
+        scenario = make_scenario(case, None, dt, seed, kg)      # checks the value itself
+        check_arm_load(params, kg)
+        return {"arm": scenario}
     return {c: make_scenario(case, c, dt, seed) for c in CYLINDERS}
 
 

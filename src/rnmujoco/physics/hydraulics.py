@@ -80,6 +80,23 @@ def hydraulic_substeps(hp, dt):
 
 
 @njit(cache=True)
+def _clamp_chamber(p, c, pt, p_relief, relief, makeup, e_clamp):
+    """A chamber's pressure held in [return line, relief]: the port relief valve passes the
+    excess volume (p - p_relief) / c, the anti-cavitation check valve feeds (pt - p) / c from
+    the return line; both change the oil's stored energy by (p_new^2 - p^2) / (2 c). Returns
+    the pressure and the updated totals."""
+    if p > p_relief:
+        relief += (p - p_relief) / c
+        e_clamp += (p_relief * p_relief - p * p) * 0.5 / c
+        p = p_relief
+    elif p < pt:
+        makeup += (pt - p) / c
+        e_clamp += (pt * pt - p * p) * 0.5 / c
+        p = pt
+    return p, relief, makeup, e_clamp
+
+
+@njit(cache=True)
 def cylinder_step(hp, hs, u_V, y_m, ydot_m_s, dt, n):
     """Advance one cylinder's valve and chamber pressures by dt (n explicit sub-steps) with the
     rod at y moving at ẏ; returns the rod force P1 A1 - P2 A2 [N] (NaN pressures are left for
@@ -138,22 +155,10 @@ def cylinder_step(hp, hs, u_V, y_m, ydot_m_s, dt, n):
         e_bnd += (a1v * p1 * p1 - a2v * p2 * p2) * half_beta * h
         p1 += h * c1 * (q1 - a1v - ql)
         p2 += h * c2 * (-q2 + a2v + ql)
-        if p1 > p_relief:
-            relief += (p1 - p_relief) / c1
-            e_clamp += (p_relief * p_relief - p1 * p1) * 0.5 / c1
-            p1 = p_relief
-        elif p1 < pt:
-            makeup += (pt - p1) / c1
-            e_clamp += (pt * pt - p1 * p1) * 0.5 / c1
-            p1 = pt
-        if p2 > p_relief:
-            relief += (p2 - p_relief) / c2
-            e_clamp += (p_relief * p_relief - p2 * p2) * 0.5 / c2
-            p2 = p_relief
-        elif p2 < pt:
-            makeup += (pt - p2) / c2
-            e_clamp += (pt * pt - p2 * p2) * 0.5 / c2
-            p2 = pt
+        p1, relief, makeup, e_clamp = _clamp_chamber(p1, c1, pt, p_relief, relief, makeup,
+                                                     e_clamp)
+        p2, relief, makeup, e_clamp = _clamp_chamber(p2, c2, pt, p_relief, relief, makeup,
+                                                     e_clamp)
     hs[S_P1], hs[S_P2] = p1, p2
     hs[S_Q1], hs[S_Q2], hs[S_QL] = q1, q2, ql
     hs[S_RELIEF] += relief
@@ -171,9 +176,11 @@ def cylinder_step(hp, hs, u_V, y_m, ydot_m_s, dt, n):
 
 @njit(cache=True)
 def stribeck_extra_force(hp, v):
-    """The part of the Stribeck friction MuJoCo's dry-friction constraint (break-away, exact
-    stiction) does not give: (Fs - Fc)(1 - exp(-(v/vs)^2)) along the motion (tanh: smooth sign).
-    See :func:`rnmujoco.plant.stribeck_extra_force`."""
+    """The part of the seals' Stribeck friction that MuJoCo's dry-friction constraint
+    (magnitude = break-away force, exact stiction) does not give. While sliding, friction falls
+    from the break-away to the Coulomb level, F = -[Fc + (Fs - Fc) exp(-(v/vs)^2)] sign(v), so
+    this adds (Fs - Fc)(1 - exp(-(v/vs)^2)) along the motion (tanh(v / 0.1 mm/s): a smooth
+    sign). The viscous part is MuJoCo damping."""
     x = v / hp[H_VS]
     return (hp[H_FS] - hp[H_FC]) * (1.0 - math.exp(-x * x)) * math.tanh(v / 1e-4)
 

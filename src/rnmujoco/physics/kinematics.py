@@ -113,9 +113,6 @@ class Kinematics:
                 f"outside its stroke [{lo:.3f}, {hi:.3f}] m (0 to {(hi - lo) * 1e3:.0f} mm)")
 
     # --- rod positions (0 = fully retracted), the controllers' coordinate --------------------
-    def rod_positions(self, l_ac, l_de):
-        return l_ac - self.geo.ac_min_m, l_de - self.geo.de_min_m
-
     def lengths_from_rods(self, y_ac, y_de):
         return y_ac + self.geo.ac_min_m, y_de + self.geo.de_min_m
 

@@ -196,18 +196,6 @@ def raise_status(plant: Plant, status: np.ndarray, time_s: float | None = None) 
         time_s=t, cylinder=name, quantity=q)
 
 
-def stribeck_extra_force_N(friction, v: float) -> float:
-    """The part of the Stribeck friction that MuJoCo's dry-friction constraint (magnitude =
-    break-away force, exact stiction) does not give: while sliding, friction falls from the
-    break-away to the Coulomb level, F = -[Fc + (Fs - Fc) exp(-(v/vs)^2)] sign(v); so add
-    (Fs - Fc)(1 - exp(-(v/vs)^2)) along the motion (tanh: a smooth sign). Viscous friction is
-    MuJoCo damping."""
-    hp = np.zeros(N_HP)
-    hp[[H_FS, H_FC, H_VS]] = (friction.breakaway_N, friction.coulomb_N,
-                                    friction.stribeck_velocity_m_s)
-    return float(stribeck_extra_force(hp, float(v)))   # the compiled kernel
-
-
 class BenchPlant(Plant):
     """One cylinder on the bench: rod mass M, damping By, external load FL (paper eq 15:
     P1 A1 - P2 A2 = M ÿ + By ẏ + FL, so a positive FL opposes extension)."""
@@ -402,3 +390,27 @@ class ArmPlant(Plant):
         mujoco.mj_step1(m, d)
         self._apply(commands_V, None)
         mujoco.mj_step2(m, d)
+
+
+def static_capacity_kg(params: Params, rod_poses: list[tuple[float, float]]) -> float:
+    """The largest clamp-head load [kg] the arm can hold at rest in every pose of
+    ``rod_poses`` ((AC, DE) rod positions [m]) with supply pressure: each cylinder's holding
+    force within Ps A1 pushing, Ps A2 pulling. Holding forces are linear in the load (MuJoCo's
+    inverse dynamics at 0 and 1000 kg give the slope); the seals' friction is not counted."""
+    h = params.hydraulics
+    forces = []
+    for kg in (0.0, 1000.0):
+        plant = ArmPlant(params, kg)
+        fs = []
+        for y_ac, y_de in rod_poses:
+            plant.set_pose_from_rods(y_ac, y_de)
+            fs.append(plant.static_cylinder_forces())
+        forces.append(np.array(fs))
+    per_kg = (forces[1] - forces[0]) / 1000.0
+    best = math.inf
+    for f0, g in zip(forces[0].ravel(), per_kg.ravel()):
+        if g == 0.0:
+            continue
+        limit = h.supply_pressure_Pa * (h.area_cap_m2 if g > 0 else h.area_rod_m2)
+        best = min(best, (limit - abs(f0)) / abs(g))
+    return float(best)
