@@ -37,16 +37,30 @@ def test_bulk_modulus_follows_lee_temperature_factors_at_three_temperatures(para
 
 
 def test_leakage_scales_with_inverse_viscosity(params):
-    hot = oil.at_temperature(params, 70.0)
-    cold = oil.at_temperature(params, 10.0)
+    hot = oil.hydraulics_at(oil.at_temperature(params, 70.0))
+    cold = oil.hydraulics_at(oil.at_temperature(params, 10.0))
     o, h = params.oil, params.hydraulics
     ratio = (oil.kinematic_viscosity_mm2_s(o, 40) * h.oil_density_kg_m3) / (
         oil.kinematic_viscosity_mm2_s(o, 70) * oil.density_kg_m3(o, h.oil_density_kg_m3, 70))
     for key in ("leakage_m3_s_Pa", "piston_leakage_m3_s_Pa"):   # the paper's and the piston's
         ref = getattr(h, key)
-        assert getattr(hot.hydraulics, key) == pytest.approx(ref * ratio, rel=1e-12)
-        assert getattr(cold.hydraulics, key) < ref < getattr(hot.hydraulics, key)
-    assert oil.at_temperature(params, 40.0).hydraulics == h
+        assert getattr(hot, key) == pytest.approx(ref * ratio, rel=1e-12)
+        assert getattr(cold, key) < ref < getattr(hot, key)
+    assert oil.hydraulics_at(oil.at_temperature(params, 40.0)) == h
+
+
+def test_the_temperature_acts_once_whichever_path_sets_it(params):
+    """Applying a temperature twice does not compound, and a run follows oil.temperature_c
+    however it was set (at_temperature, replace, a parameters file)."""
+    hot = oil.at_temperature(params, 70.0)
+    twice = oil.at_temperature(hot, 70.0)
+    assert oil.hydraulics_at(twice) == oil.hydraulics_at(hot)
+    assert twice.hydraulics == params.hydraulics        # reference values kept
+    from rnmujoco.physics.plant import BenchPlant
+    a = BenchPlant(hot, "AC").hydraulics["AC"]
+    b = BenchPlant(params.replace("oil", temperature_c=70.0), "AC").hydraulics["AC"]
+    ref = BenchPlant(params, "AC").hydraulics["AC"]
+    assert a.beta == b.beta < ref.beta and a.ctp == b.ctp > ref.ctp
 
 
 def _dither_ptp_um(params, friction):

@@ -24,6 +24,7 @@ from rnmujoco.physics.hydraulics import (
     leakage_coefficient_m3_s_Pa,
 )
 from rnmujoco.physics.model import CYLINDERS
+from rnmujoco.physics.oil import hydraulics_at
 
 __all__ = ["bench_creep_mm_s", "arm_creep_mm_s", "linearised_damping", "ringing_damping",
            "arm_modes_on_arc", "ARC_POSES", "static_holding", "static_holding_at_planned_pose",
@@ -190,4 +191,4 @@ def static_holding_at_planned_pose(params: Params, load_kg: float, t_s: float = 
 
 def leak_flow_L_min(params: Params, dp_Pa: float) -> float:
     """The leakage model's flow [L/min] at a pressure difference dp across the piston."""
-    return leakage_coefficient_m3_s_Pa(params.hydraulics) * dp_Pa * 60e3
+    return leakage_coefficient_m3_s_Pa(hydraulics_at(params)) * dp_Pa * 60e3

@@ -39,6 +39,7 @@ from numba import njit
 from rnmujoco.errors import DivergenceError, ParameterError
 from rnmujoco.params import HydraulicParams, register_check
 from rnmujoco.physics.model import arm_geometry
+from rnmujoco.physics.oil import hydraulics_at_temperature
 
 __all__ = ["HydraulicCylinder", "oil_spring_N_m", "natural_frequency_rad_s", "paper_natural_frequency_rad_s",
            "valve_spool_gain_m_per_mA", "valve_underlap_mA", "leakage_coefficient_m3_s_Pa",
@@ -398,7 +399,8 @@ def max_natural_frequency_rad_s(p: HydraulicParams, mass_kg: float) -> float:
 
 def _check_timestep(sections, where: str) -> None:
     """simulation.timestep_s against the stiffest oil spring (the bench's moving mass)."""
-    s, h = sections["simulation"], sections["hydraulics"]
+    s = sections["simulation"]
+    h = hydraulics_at_temperature(sections["hydraulics"], sections["oil"])
     w_max = max_natural_frequency_rad_s(h, sections["bench"].mass_kg)
     if w_max * s.timestep_s >= MAX_WH_DT:
         raise ParameterError(

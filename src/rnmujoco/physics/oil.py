@@ -19,14 +19,15 @@ At another temperature T:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 from rnmujoco.errors import ParameterError
-from rnmujoco.params import OIL_TEMPERATURE_RANGE_C, OilParams, Params
+from rnmujoco.params import OIL_TEMPERATURE_RANGE_C, HydraulicParams, OilParams, Params
 
 __all__ = ["walther_coefficients", "kinematic_viscosity_mm2_s", "density_kg_m3",
            "oil_bulk_modulus_Pa", "effective_bulk_modulus_Pa", "leakage_m3_s_Pa",
-           "at_temperature"]
+           "at_temperature", "hydraulics_at", "hydraulics_at_temperature", "check_temperature"]
 
 
 def walther_coefficients(oil: OilParams) -> tuple[float, float]:
@@ -86,19 +87,32 @@ def check_temperature(temperature_c) -> float:
     return t
 
 
-def at_temperature(params: Params, temperature_c: float | None = None) -> Params:
-    """Parameters with the hydraulics at oil temperature T (default: ``oil.temperature_c``);
-    the hydraulics values of ``params`` are those at the reference temperature."""
-    oil: OilParams = params.oil
-    t = oil.temperature_c if temperature_c is None else check_temperature(temperature_c)
-    h = params.hydraulics
+def hydraulics_at(params: Params) -> HydraulicParams:
+    """The hydraulic parameters at the oil temperature ``params.oil.temperature_c``, from the
+    reference-temperature values of ``params.hydraulics`` (bulk modulus, density, both leakage
+    coefficients). The one place the temperature acts: the plants build their cylinders from
+    it, so a run follows ``oil.temperature_c`` whichever path set it, and it never compounds."""
+    return hydraulics_at_temperature(params.hydraulics, params.oil)
+
+
+def hydraulics_at_temperature(h: HydraulicParams, oil: OilParams) -> HydraulicParams:
+    """:func:`hydraulics_at` from the two sections (reference hydraulics, oil)."""
+    t = oil.temperature_c
     if t == oil.reference_temperature_c:
-        return params.replace("oil", temperature_c=t)
-    hot = params.replace(
-        "hydraulics",
+        return h
+    return dataclasses.replace(
+        h,
         bulk_modulus_Pa=effective_bulk_modulus_Pa(oil, h.bulk_modulus_Pa, t),
         oil_density_kg_m3=density_kg_m3(oil, h.oil_density_kg_m3, t),
         leakage_m3_s_Pa=leakage_m3_s_Pa(oil, h.leakage_m3_s_Pa, h.oil_density_kg_m3, t),
         piston_leakage_m3_s_Pa=leakage_m3_s_Pa(oil, h.piston_leakage_m3_s_Pa,
                                                h.oil_density_kg_m3, t))
-    return hot.replace("oil", temperature_c=t)
+
+
+def at_temperature(params: Params, temperature_c: float | None = None) -> Params:
+    """``params`` with the oil at ``temperature_c`` (checked; default: as it is). Only
+    ``oil.temperature_c`` changes: the hydraulics keep their reference values and
+    :func:`hydraulics_at` applies the temperature once, in the plant."""
+    if temperature_c is None:
+        return params
+    return params.replace("oil", temperature_c=check_temperature(temperature_c))

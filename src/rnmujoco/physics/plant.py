@@ -39,6 +39,7 @@ from rnmujoco.physics.hydraulics import (
 )
 from rnmujoco.physics.kinematics import kinematics
 from rnmujoco.physics.model import CYLINDERS, load_arm, load_bench
+from rnmujoco.physics.oil import hydraulics_at
 
 __all__ = ["BenchPlant", "ArmPlant", "Plant"]
 
@@ -213,7 +214,7 @@ class BenchPlant(Plant):
         self.cylinders = (cylinder,)
         self.name = cylinder
         self._stroke = float(self.m.jnt_range[self.m.joint("rod").id][1])
-        self.hydraulics = {cylinder: HydraulicCylinder(params.hydraulics, self._stroke, cylinder,
+        self.hydraulics = {cylinder: HydraulicCylinder(hydraulics_at(params), self._stroke, cylinder,
                                                        leakage=leakage)}
         self._cyl = self.hydraulics[cylinder]
         self._act = self.m.actuator("cylinder").id
@@ -269,7 +270,7 @@ class ArmPlant(Plant):
                 self.m.tendon_damping[t] = self.friction.viscous_N_s_m
         self.kin = kinematics()
         self.hydraulics = {
-            name: HydraulicCylinder(params.hydraulics, self.kin.geo.stroke_m(name), name,
+            name: HydraulicCylinder(hydraulics_at(params), self.kin.geo.stroke_m(name), name,
                                     leakage=leakage)
             for name in CYLINDERS}
         self._ten = [self.m.tendon(n).id for n in CYLINDERS]
