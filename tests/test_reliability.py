@@ -17,6 +17,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from rnmujoco import cli
+from rnmujoco.cli import main
 from rnmujoco.errors import DivergenceError
 from rnmujoco.params import SECTIONS
 from rnmujoco.physics.model import ARM_XML, BENCH_XML
@@ -130,27 +131,82 @@ def test_divergence_error_names_time_cylinder_and_quantity(params):
     assert exc.value.cylinder == "AC" and exc.value.quantity == "p2"
 
 
-def test_interrupted_compare_leaves_old_or_new_files_never_truncated(tmp_path):
+def _folder(out):
+    return {p.relative_to(out).as_posix(): p.read_bytes() for p in out.rglob("*") if p.is_file()}
+
+
+def _manifest_matches(out):
+    import hashlib
+    files = _folder(out)
+    manifest = json.loads(files.pop("manifest.json"))
+    listed = dict(manifest["files"])
+    assert set(listed) == set(files), (sorted(listed), sorted(files))
+    assert all(hashlib.sha256(files[k]).hexdigest() == v for k, v in listed.items())
+    return manifest
+
+
+def _wait_for(condition, proc, timeout_s=120.0):
+    """Poll (no fixed sleep) until ``condition()`` or the process ends; True if it held."""
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout_s:
+        if condition():
+            return True
+        if proc.poll() is not None:
+            return False
+        time.sleep(0.005)
+    raise AssertionError("condition not reached")
+
+
+@pytest.mark.parametrize("point", ["started", "timeseries", "metrics", "never"])
+def test_interrupted_compare_leaves_the_old_complete_folder_or_the_new_one(tmp_path, point):
+    """SIGINT at several points of a compare into an existing output folder: afterwards the
+    folder holds either the previous run's complete set (plots and all) or the new complete
+    set, never a mix, its manifest matches every file, and no partial folder is left."""
     out = tmp_path / "o"
-    argv = [sys.executable, "-m", "rnmujoco.cli", "compare", "--case", "square",
-            "--controllers", "pid", "--no-plots", "--out", str(out)]
-    assert subprocess.run(argv, capture_output=True).returncode == 0
-    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
-    for delay in (0.8, 1.6, 2.4):   # interrupt at different moments of a longer second run
-        proc = subprocess.Popen(argv[:-4] + ["--case", "square,sine-load", "--no-plots", "--out",
-                                             str(out)], stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE)
-        time.sleep(delay)
+    base = [sys.executable, "-m", "rnmujoco.cli", "compare", "--controllers", "pid",
+            "--out", str(out)]
+    assert subprocess.run(base + ["--case", "square"], capture_output=True).returncode == 0
+    old = _folder(out)
+    assert any(k.endswith(".png") for k in old)
+    # the second run: other cases, no plots, so the new set differs from the old in its files
+    proc = subprocess.Popen(base + ["--case", "sine-load,const-load-sine", "--no-plots"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    stage = lambda: next(tmp_path.glob(".o.partial-*"), None)   # noqa: E731
+    conditions = {
+        "started": lambda: stage() is not None,
+        "timeseries": lambda: stage() is not None and
+        len(list((stage() / "timeseries").glob("*.csv"))) >= 1,
+        "metrics": lambda: stage() is not None and (stage() / "metrics.json").exists(),
+        "never": lambda: False,
+    }
+    _wait_for(conditions[point], proc)
+    if proc.poll() is None and point != "never":
         proc.send_signal(signal.SIGINT)
-        proc.communicate(timeout=60)
-        assert not [p for p in out.rglob("*") if ".tmp-" in p.name]
-        for p in out.rglob("*.csv"):
-            text = p.read_text()
-            rows = text.splitlines()
-            assert text.endswith("\n") and len({r.count(",") for r in rows}) == 1, p
-        json.loads((out / "metrics.json").read_text())
-        for p, data in before.items():
-            assert p.read_bytes() == data or p.stat().st_size > 0
+    _, err = proc.communicate(timeout=120)
+    now = _folder(out)
+    assert not list(tmp_path.glob(".o.*")), "a partial or old folder was left"
+    manifest = _manifest_matches(out)
+    if now == old:
+        assert proc.returncode == 130 and b"is as it was before" in err
+    else:
+        assert proc.returncode == 0
+        assert not any(k.endswith(".png") for k in now)          # nothing of the old set
+        assert "timeseries/square-pid.csv" not in now
+        assert "sine-load" in manifest["command_line"]
+    if point == "never":
+        assert proc.returncode == 0 and now != old
+    if point in ("started", "timeseries"):     # seconds of runs remained: it was interrupted
+        assert proc.returncode == 130 and now == old
+
+
+def test_compare_refuses_to_replace_a_folder_it_did_not_write(tmp_path, capsys):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "thesis.tex").write_text("precious")
+    rc = main(["compare", "--case", "square", "--controllers", "pid", "--no-plots",
+               "--out", str(out)])
+    assert rc == 2 and "holds files that rnmujoco did not write" in capsys.readouterr().err
+    assert (out / "thesis.tex").read_text() == "precious"
 
 
 def _all_named(m):

@@ -250,7 +250,7 @@ def _version() -> str:
 def _cmd_plan(args) -> int:
     from rnmujoco.analysis.plots import plan_profiles_figure, workspace_figure
     from rnmujoco.control.trajectory import plan_arc
-    from rnmujoco.outputs import prepare_output_dir, save_figure, write_csv, write_manifest
+    from rnmujoco.outputs import save_figure, staged_output_dir, write_csv, write_manifest
     from rnmujoco.params import load_params
 
     params = load_params(args.params)
@@ -258,25 +258,27 @@ def _cmd_plan(args) -> int:
     if samples_n > MAX_PLAN_SAMPLES:
         raise UserError(f"--rate {args.rate:g} Hz over {args.duration:g} s gives "
                         f"{samples_n:.3g} samples; allowed: at most {MAX_PLAN_SAMPLES:,}")
-    out = prepare_output_dir(args.out)
+    out = Path(args.out)
     plan = plan_arc(tuple(args.start), tuple(args.target), args.knots, args.duration,
                     round_trip=args.round_trip, max_deviation_m=args.max_deviation_mm * 1e-3)
     n_knots = len(plan.knot_times_s) // 2 + 1 if args.round_trip else len(plan.knot_times_s)
     samples = plan.sample(args.rate)
-    files = [
-        write_csv(out / "plan.csv", samples),
-        write_csv(out / "knots.csv", {
-            "t_s": plan.knot_times_s, "head_x_m": plan.knots_xy[:, 0],
-            "head_y_m": plan.knots_xy[:, 1],
-            **{f"{c.lower()}_{q}": getattr(plan.lengths[c], attr)
-               for c in ("AC", "DE")
-               for q, attr in (("length_m", "q"), ("velocity_m_s", "w"),
-                               ("acceleration_m_s2", "c"))}}),
-        save_figure(plan_profiles_figure(plan), out / "plan_profiles.png", params=params),
-        save_figure(workspace_figure(plan), out / "workspace.png", params=params),
-    ]
-    write_manifest(out, files, params, None,
-                   max_distance_from_arc_m=plan.max_distance_from_arc_m())
+    with staged_output_dir(out) as stage:          # the folder as a whole, or not at all
+        files = [
+            write_csv(stage / "plan.csv", samples),
+            write_csv(stage / "knots.csv", {
+                "t_s": plan.knot_times_s, "head_x_m": plan.knots_xy[:, 0],
+                "head_y_m": plan.knots_xy[:, 1],
+                **{f"{c.lower()}_{q}": getattr(plan.lengths[c], attr)
+                   for c in ("AC", "DE")
+                   for q, attr in (("length_m", "q"), ("velocity_m_s", "w"),
+                                   ("acceleration_m_s2", "c"))}}),
+            save_figure(plan_profiles_figure(plan), stage / "plan_profiles.png", params=params),
+            save_figure(workspace_figure(plan), stage / "workspace.png", params=params),
+        ]
+        write_manifest(stage, files, params, None,
+                       max_distance_from_arc_m=plan.max_distance_from_arc_m())
+    files = [out / f.name for f in files]
     print(f"arc radius {plan.arc.radius_m:.4f} m, centre ({plan.arc.centre_m[0]:.4f}, "
           f"{plan.arc.centre_m[1]:.4f}) m; {n_knots} knots over {plan.end_time_s:g} s; "
           f"max distance from the arc between knots {plan.max_distance_from_arc_m() * 1e3:.2f} mm")
@@ -336,9 +338,8 @@ def _cmd_compare(args) -> int:
                         "arc-random-load)")
     temps = args.temperature_c or [params.oil.temperature_c]
     load = params.arm.clamp_head_load_kg if args.load_kg is None else args.load_kg
-    from rnmujoco.outputs import prepare_output_dir
-    out = prepare_output_dir(args.out)
-    from rnmujoco.simulation.scenarios import is_arm_case
+    from rnmujoco.outputs import staged_output_dir
+    out = Path(args.out)
     n_runs = sum(1 if is_arm_case(c) else 2 for c in cases) * len(controllers) * len(temps)
     bar = _progress_bar(n_runs, "compare")
 
@@ -353,12 +354,16 @@ def _cmd_compare(args) -> int:
             v_params = v_params.replace("friction", enabled=params.friction.enabled)
         bar.total = n_runs + n_runs // len(temps)
     t0 = time.perf_counter()
-    if args.versus is not None:
-        v = run_comparison(v_params, cases, controllers, load, args.seed, out / "versus", progress,
-                           make_plots=False, temperatures_c=temps[:1])
-        versus = (v["records"], f"`{args.versus}`")
-    summary = run_comparison(params, cases, controllers, load, args.seed, out, progress,
-                             make_plots=not args.no_plots, temperatures_c=temps, versus=versus)
+    # the whole folder is written beside --out and swapped in when complete: an interrupted
+    # run leaves --out as it was, and old and new files never mix
+    with staged_output_dir(out) as stage:
+        if args.versus is not None:
+            v = run_comparison(v_params, cases, controllers, load, args.seed, stage / "versus",
+                               progress, make_plots=False, temperatures_c=temps[:1])
+            versus = (v["records"], f"`{args.versus}`")
+        summary = run_comparison(params, cases, controllers, load, args.seed, stage, progress,
+                                 make_plots=not args.no_plots, temperatures_c=temps,
+                                 versus=versus)
     bar.close()
     incomplete = [r for r in summary["records"] if not r["complete"]]
     total = n_runs + (n_runs // len(temps) if args.versus is not None else 0)
@@ -502,7 +507,10 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.write(f"rnmujoco: run diverged: {_one_line(exc)}\n")
         return 3
     except KeyboardInterrupt:
-        sys.stderr.write("rnmujoco: interrupted; no partial files were left\n")
+        out = getattr(args, "out", None)
+        where = f"; {out} is as it was before" if out and args.command in ("compare", "plan") \
+            else ""
+        sys.stderr.write(f"rnmujoco: interrupted; no partial files were left{where}\n")
         return 130
 
 

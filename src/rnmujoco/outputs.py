@@ -2,9 +2,11 @@
 
 Every file is written to a temporary file in the same folder (same extension, so tools that infer
 the format from it still work) and renamed into place with ``os.replace``, which is atomic on one
-file system: an interrupted run leaves the old file or the new one, never a truncated one. Every
-output folder gets a ``manifest.json`` recording the package version, the parameters' hash, the
-seed and the command line, and each file's SHA-256.
+file system: an interrupted run leaves the old file or the new one, never a truncated one. A
+command that writes a folder (compare, plan) writes it whole beside ``--out`` and swaps it in
+when complete (:func:`staged_output_dir`), so an output folder is always one run's complete
+set. Every output folder gets a ``manifest.json`` recording the package version, the
+parameters' hash, the seed and the command line, and each file's SHA-256.
 """
 
 from __future__ import annotations
@@ -26,7 +28,8 @@ from rnmujoco import __version__
 from rnmujoco.errors import UserError
 
 __all__ = ["atomic_path", "write_text", "write_csv", "write_json", "save_figure",
-           "prepare_output_dir", "check_writable_file", "write_manifest", "provenance"]
+           "prepare_output_dir", "check_writable_file", "write_manifest", "provenance",
+           "staged_output_dir"]
 
 
 @contextlib.contextmanager
@@ -55,22 +58,35 @@ def write_text(path: str | Path, text: str) -> Path:
 
 def write_csv(path: str | Path, columns: Mapping[str, Sequence[float]],
               precision: int = 9) -> Path:
-    """Columns of equal length; floats with ``precision`` significant digits, empty for NaN."""
+    """Columns of equal length; floats with ``precision`` significant digits, empty for NaN.
+    Float columns are formatted by one f-string comprehension each and the rows joined by the
+    C csv writer: a 20 s time series at 1 kHz (19 columns) takes about 0.1 s."""
     names = list(columns)
     arrays = [np.asarray(columns[n]) for n in names]
     n = len(arrays[0]) if arrays else 0
     if any(len(a) != n for a in arrays):
         raise ValueError("write_csv: columns differ in length")
+    spec = f".{precision}g"
+    cols = []
+    for a in arrays:
+        if a.dtype.kind == "f":
+            col = [format(v, spec) for v in a.tolist()]
+            if np.isnan(a).any():
+                col = ["" if c == "nan" else c for c in col]
+            cols.append(col)
+        else:
+            cols.append([_cell(v, spec) for v in a.tolist()])
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(names)
-    fmt = f"{{:.{precision}g}}"
-    cols = [[("" if (isinstance(v, float) and v != v) else
-              (fmt.format(v) if isinstance(v, (float, np.floating)) else str(v)))
-             for v in a.tolist()] for a in arrays]
-    for row in zip(*cols):
-        w.writerow(row)
+    w.writerows(zip(*cols))
     return write_text(path, buf.getvalue())
+
+
+def _cell(v, spec: str) -> str:
+    if isinstance(v, float):
+        return "" if v != v else format(v, spec)
+    return str(v)
 
 
 def write_json(path: str | Path, obj: Any) -> Path:
@@ -162,3 +178,52 @@ def write_manifest(out_dir: str | Path, files: Sequence[str | Path], params=None
         entries[str(f.relative_to(out_dir)) if f.is_relative_to(out_dir) else str(f)] = _sha256(f)
     return write_json(out_dir / "manifest.json",
                       {**provenance(params, seed, **extra), "files": entries})
+
+
+@contextlib.contextmanager
+def staged_output_dir(out: str | Path) -> Iterator[Path]:
+    """A whole output folder, swapped in only when complete.
+
+    Yields a fresh folder beside ``out`` (``.<name>.partial-<pid>``); the command writes
+    everything there, its manifest last. On success the new folder replaces ``out`` (SIGINT is
+    held off for the two renames); on any failure or interrupt the partial folder is deleted
+    and ``out`` keeps its previous contents, so old and new files never mix and the manifest
+    always matches every file. ``out`` must be new, empty, or a folder rnmujoco wrote (it has a
+    manifest.json of ours): a folder of other files is refused, never replaced."""
+    import shutil
+    import signal
+    out = Path(out)
+    if out.exists():
+        if not out.is_dir():
+            raise UserError(f"output folder {out} is a file; allowed: a new or empty folder, or "
+                            "one that rnmujoco wrote")
+        if any(out.iterdir()) and not _ours(out):
+            raise UserError(f"output folder {out} holds files that rnmujoco did not write (no "
+                            "manifest.json of ours); allowed: a new or empty folder, or one "
+                            "that rnmujoco wrote (it is replaced as a whole)")
+    parent = prepare_output_dir(out.parent if str(out.parent) else Path("."))
+    stage = parent / f".{out.name}.partial-{os.getpid()}"
+    if stage.exists():
+        shutil.rmtree(stage)
+    stage.mkdir()
+    try:
+        yield stage
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise
+    old = parent / f".{out.name}.old-{os.getpid()}"
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        if out.exists():
+            os.replace(out, old)
+        os.replace(stage, out)
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def _ours(folder: Path) -> bool:
+    try:
+        return json.loads((folder / "manifest.json").read_text()).get("package") == "rnmujoco"
+    except (OSError, ValueError, AttributeError):
+        return False
