@@ -40,6 +40,21 @@ def test_video_decodes_with_expected_frames_and_size(video):
     assert out.with_suffix(".png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_the_demo_video_reads_back_with_mediapy(video):
+    """mediapy 1.2 passes -vsync, which the bundled ffmpeg 9 rejects; rnmujoco's shim
+    translates it, so both rnmujoco.render.read_video and mediapy.read_video work."""
+    import mediapy
+
+    from rnmujoco.render import read_video as rn_read, setup_mediapy
+    frames = rn_read(video[0])
+    assert frames.shape == (21, 240, 320, 3)
+    setup_mediapy()
+    again = mediapy.read_video(str(video[0]))
+    assert again.shape == frames.shape and again.metadata.fps == 10.0
+    ref, _ = read_video(video[0])
+    assert np.array_equal(np.asarray(again), ref)
+
+
 def test_successive_frames_differ_where_the_arm_moves(video):
     frames = read_video(video[0])[0].astype(int)
     arm = frames[:, 60:, 80:]  # below/right of the overlay box: arm, arc and trace

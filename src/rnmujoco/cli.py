@@ -108,7 +108,12 @@ def build_parser() -> argparse.ArgumentParser:
         DEFAULT_START_M,
         DEFAULT_TARGET_M,
     )
-    parser = _Parser(prog="rnmujoco", description=__doc__.split("\n\n")[0])
+    parser = _Parser(prog="rnmujoco", description=(
+        "The mechanical arm of an iron roughneck in MuJoCo with a hydraulic cylinder model; "
+        "PID, fuzzy PID, ADRC and TF-ADRC (and plug-in controllers) compared on it. Units at "
+        "this edge: m and s for the plan, kg for loads; outputs name their units in their "
+        "columns. Bad input: one line 'rnmujoco: error: ...', exit 2; a run that diverges: "
+        "exit 3."), epilog="Each command's options: rnmujoco COMMAND --help.")
     parser.add_argument("--version", action="version", version=f"rnmujoco {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
@@ -148,7 +153,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "the arm's [controllers.NAME], a bench case (run on both cylinders) the "
                         "bench's [controllers.NAME.bench], square+arc one set for both "
                         "(default %(default)s)")
-    p.add_argument("--seed", type=_int_range("seed", 0, 2 ** 32 - 1), default=0)
+    p.add_argument("--seed", type=_int_range("seed", 0, 2 ** 32 - 1), default=0,
+                   help="optimiser and training-case seed (default %(default)s)")
     p.add_argument("--restarts", type=_int_range("restarts", 1, 100), default=1,
                    help="independent optimiser runs (seeds SEED, SEED+1, ...) of --budget "
                         "evaluations each; the best is kept (default %(default)s)")
@@ -231,9 +237,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="clamp-head load in kg (default: parameters, 500)")
     p.add_argument("--out", default=None,
                    help="MP4 path (default renders/arc-<controller>.mp4 or renders/arc-compare.mp4)")
-    p.add_argument("--width", type=_int_range("width", 16, 7680), default=1280)
-    p.add_argument("--height", type=_int_range("height", 16, 4320), default=720)
-    p.add_argument("--fps", type=_finite("fps", 0.0, lo_open=True), default=30.0)
+    p.add_argument("--width", type=_int_range("width", 16, 7680), default=1280,
+                   help="video width in pixels, even (default %(default)s)")
+    p.add_argument("--height", type=_int_range("height", 16, 4320), default=720,
+                   help="video height in pixels, even (default %(default)s)")
+    p.add_argument("--fps", type=_finite("fps", 0.0, lo_open=True), default=30.0,
+                   help="frames per second of simulated time, at most 240 (default %(default)s)")
     p.add_argument("--duration", type=_finite("duration", 0.0, lo_open=True), default=None,
                    help="seconds of the 20 s round trip to render (default: all)")
     _add_overload(p)

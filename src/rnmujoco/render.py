@@ -10,6 +10,7 @@ tiles the four controllers in a 2 x 2 grid, run in lockstep on the same arc and 
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +25,55 @@ __all__ = ["ArmView", "DemoResult", "run_demo", "check_video_size"]
 
 PLAN_RGBA = np.array([0.1, 0.85, 0.2, 0.9], dtype=np.float32)
 TRACE_RGBA = np.array([0.95, 0.1, 0.1, 1.0], dtype=np.float32)
+
+
+_FFMPEG_SHIM = """#!{python}
+# rnmujoco's ffmpeg for mediapy: mediapy 1.2 passes -vsync, which ffmpeg 7 and later (the one
+# imageio-ffmpeg ships) removed; translate it to -fps_mode and run the real ffmpeg.
+import os, sys
+real = {real!r}
+args, i = [], 1
+while i < len(sys.argv):
+    if sys.argv[i] == "-vsync" and i + 1 < len(sys.argv):
+        mode = {{"0": "passthrough", "1": "cfr", "2": "vfr"}}.get(sys.argv[i + 1], sys.argv[i + 1])
+        args += ["-fps_mode", mode]
+        i += 2
+    else:
+        args.append(sys.argv[i])
+        i += 1
+os.execv(real, [real] + args)
+"""
+
+
+def setup_mediapy() -> str:
+    """Point mediapy at imageio-ffmpeg's binary through a small shim that translates the
+    ``-vsync`` option mediapy 1.2 passes (removed in ffmpeg 7) into ``-fps_mode``, so that
+    ``mediapy.write_video`` and ``mediapy.read_video`` both work. Returns the shim's path."""
+    import hashlib
+    import sys
+    import tempfile
+
+    import imageio_ffmpeg
+    import mediapy
+    real = imageio_ffmpeg.get_ffmpeg_exe()
+    text = _FFMPEG_SHIM.format(python=sys.executable, real=real)
+    tag = hashlib.sha256(text.encode()).hexdigest()[:12]
+    shim = Path(tempfile.gettempdir()) / f"rnmujoco-ffmpeg-{os.getuid()}-{tag}"
+    if not shim.exists():
+        tmp = shim.with_name(f"{shim.name}.{os.getpid()}.tmp")
+        tmp.write_text(text)
+        tmp.chmod(0o755)
+        os.replace(tmp, shim)
+    mediapy.set_ffmpeg(str(shim))
+    return str(shim)
+
+
+def read_video(path: str | Path) -> np.ndarray:
+    """The frames of a video (e.g. the demo's MP4) as an array (frames, height, width, 3),
+    through mediapy with :func:`setup_mediapy`."""
+    import mediapy
+    setup_mediapy()
+    return np.asarray(mediapy.read_video(str(path)))
 
 
 def check_video_size(m: mujoco.MjModel, width: int, height: int, grid: bool) -> None:
@@ -133,7 +183,6 @@ def run_demo(params, controllers: list, load_kg: float, out: Path, width: int, h
              fps: float, duration_s: float | None = None, progress=None) -> DemoResult:
     """Simulate the round-trip arc with each controller (1 to 4: built-in names, plug-in specs
     or objects) and write one MP4 (a 2 x 2 grid for several) plus a PNG still beside it."""
-    import imageio_ffmpeg
     import mediapy
 
     from rnmujoco.control.controllers.plugins import resolve_controller
@@ -160,7 +209,7 @@ def run_demo(params, controllers: list, load_kg: float, out: Path, width: int, h
     still_at = min(n_frames - 1, int(round(min(end, scenario.plan.duration_s) * fps)))
     still = None
     diverged: dict[str, str] = {}
-    mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
+    setup_mediapy()
     t0 = time.perf_counter()
     from rnmujoco.errors import DivergenceError
     with atomic_path(out) as tmp:

@@ -45,6 +45,10 @@ __all__ = ["RunSpec", "sweep_specs", "run_specs", "run_sweep", "parse_grid", "PI
 
 PINNED_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
               "NUMBA_NUM_THREADS": "1"}
+# mujoco.batch pays off only for large groups on this kind of machine: 3 arc runs took 5.5 s
+# batched against 2.8 s one by one, 16 runs 7.4 s against 6.7 s, 256 runs 8.1 against 8.5 us
+# per simulated step (make bench); the results are bit-identical either way (tested)
+BATCH_MIN_RUNS = 32
 SPEC_KEYS = ("run_id", "case", "controller", "load_kg", "temperature_c", "seed", "friction")
 STATUS_KEYS = ("status", "error", "wall_s")
 METRICS = tuple(k for k in RECORD_KEYS if k not in ("case", "controller", "cylinder",
@@ -139,7 +143,8 @@ def _params_for(spec: RunSpec, params: Params) -> Params:
 
 def run_specs(specs: Sequence[RunSpec], params: Params, batched: bool = True,
               nthread: int | None = None,
-              progress: Callable[[float], None] | None = None) -> list[dict]:
+              progress: Callable[[float], None] | None = None,
+              batch_min_runs: int = BATCH_MIN_RUNS) -> list[dict]:
     """Run ``specs`` (in this process) and return one result dict per spec: the spec, status
     ("ok", "diverged" or "failed"), error, wall_s (a batch's wall time shared equally) and the
     metric records (as compare writes them). A batch puts scenarios of the same case and
@@ -190,7 +195,7 @@ def run_specs(specs: Sequence[RunSpec], params: Params, batched: bool = True,
 
     for group in groups.values():
         t0 = time.perf_counter()
-        if batched and group[0][0].plugin is None:
+        if batched and group[0][0].plugin is None and len(group) >= batch_min_runs:
             from rnmujoco.simulation.batch import BatchedLoop
             try:
                 loops = [make_loop(sc, s.controller, p) for s, _, sc, p in group]
