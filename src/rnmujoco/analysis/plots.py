@@ -77,6 +77,16 @@ def workspace_figure(plan):
 
 CTRL_COLORS = {"pid": "tab:blue", "fuzzy-pid": "tab:green", "adrc": "tab:orange",
                "tf-adrc": "tab:red"}
+# line styles too, so that lines that coincide (PID and fuzzy PID track within 0.02 mm) both
+# stay visible; plug-ins take the next colours
+CTRL_STYLES = {"pid": "-", "fuzzy-pid": (0, (5, 2)), "adrc": "-.", "tf-adrc": (0, (1, 1))}
+_EXTRA_COLORS = ("tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan")
+
+
+def _style(ctrl: str, i: int = 0) -> dict:
+    """Colour, dash pattern and width of controller ``ctrl`` (the i-th of its plot)."""
+    color = CTRL_COLORS.get(ctrl, _EXTRA_COLORS[i % len(_EXTRA_COLORS)])
+    return {"color": color, "ls": CTRL_STYLES.get(ctrl, "-"), "lw": 1.3 if ctrl == "pid" else 1.1}
 
 
 def _by_case(runs):
@@ -87,12 +97,15 @@ def _by_case(runs):
 
 
 def fig17_case(case: str, runs):
-    """Reference and all responses per cylinder, with the load (Fig. 17)."""
-    fig, axes = plt.subplots(len(CYLINDERS), 1, figsize=(9, 7), sharex=True)
-    for ax, c in zip(axes, CYLINDERS):
+    """Per cylinder: the reference and all responses with the load (Fig. 17), and below it the
+    tracking error r - y in mm, where the controllers' differences (0.5-8 mm) show."""
+    fig, axes = plt.subplots(2 * len(CYLINDERS), 1, figsize=(9, 10), sharex=True,
+                             gridspec_kw={"height_ratios": [2, 1.4] * len(CYLINDERS)})
+    for k, c in enumerate(CYLINDERS):
+        ax, err = axes[2 * k], axes[2 * k + 1]
         twin = ax.twinx()
         drawn_ref = False
-        for run in runs:
+        for i, run in enumerate(runs):
             rec = next((r for r in run.recordings.values() if c in r.data), None)
             if rec is None:
                 continue
@@ -101,16 +114,34 @@ def fig17_case(case: str, runs):
                 ax.plot(rec.t_s, d["ref_m"] * 1e3, "k--", lw=1.2, label="reference")
                 twin.plot(rec.t_s, d["load_N"] * 1e-3, color="0.6", lw=0.8, alpha=0.7)
                 drawn_ref = True
-            ax.plot(rec.t_s, d["pos_m"] * 1e3, color=CTRL_COLORS.get(run.controller), lw=1.2,
-                    label=run.controller + ("" if rec.complete else " (diverged)"))
+            label = run.controller + ("" if rec.complete else " (diverged)")
+            ax.plot(rec.t_s, d["pos_m"] * 1e3, label=label, **_style(run.controller, i))
+            err.plot(rec.t_s, (d["ref_m"] - d["pos_m"]) * 1e3, label=label,
+                     **_style(run.controller, i))
         ax.set_ylabel(f"{c} rod position / mm")
         twin.set_ylabel("load / kN", color="0.45")
-        ax.grid(alpha=0.3)
+        err.set_ylabel(f"{c} error r − y / mm")
+        _zoom_to_steady(err)
+        for a_ in (ax, err):
+            a_.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=8)
     axes[-1].set_xlabel("time / s")
     axes[0].set_title(f"Fig. 17 style — case {case}: displacement tracking (grey: load, right axis)")
     fig.tight_layout()
     return fig
+
+
+def _zoom_to_steady(ax, quantile: float = 0.75) -> None:
+    """Limit an error axis to the range most samples lie in: the steps' transients (hundreds
+    of mm, about a fifth of a square case) run off it, the steady-state differences show."""
+    ys = np.concatenate([ln.get_ydata() for ln in ax.get_lines()] or [np.zeros(1)])
+    ys = ys[np.isfinite(ys)]
+    if ys.size == 0:
+        return
+    lim = max(float(np.quantile(np.abs(ys), quantile)) * 3.0, 0.5)
+    ax.set_ylim(-lim, lim)
+    ax.text(0.99, 0.96, "zoomed: transients run off the axis", transform=ax.transAxes,
+            ha="right", va="top", fontsize=7, color="0.4")
 
 
 def fig18_bars(records, case: str):
@@ -119,7 +150,7 @@ def fig18_bars(records, case: str):
             ("mean_ss_error_mm", "|mean ss error| / mm"))
     rows = [r for r in records if r["case"] == case]
     groups = sorted({(r["cylinder"], r["direction"]) for r in rows})
-    ctrls = [c for c in CTRL_COLORS if any(r["controller"] == c for r in rows)]
+    ctrls = list(dict.fromkeys(r["controller"] for r in rows))
     fig, axes = plt.subplots(1, 3, figsize=(13, 4))
     width = 0.8 / max(1, len(ctrls))
     for ax, (key, label) in zip(axes, keys):
@@ -131,7 +162,7 @@ def fig18_bars(records, case: str):
                 v = None if r is None else r[key]
                 vals.append(np.nan if v is None else abs(v))
             ax.bar(np.arange(len(groups)) + i * width, vals, width, label=ctrl,
-                   color=CTRL_COLORS[ctrl])
+                   color=_style(ctrl, i)["color"])
         ax.set_xticks(np.arange(len(groups)) + width * (len(ctrls) - 1) / 2)
         ax.set_xticklabels([f"{c}\n{d[:3]}" for c, d in groups], fontsize=8)
         ax.set_title(label)
@@ -186,45 +217,46 @@ def fig19_eso(runs, case: str = "random-load"):
 
 
 def fig21_22_arc(runs):
-    """Arc position (Fig. 21) and velocity (Fig. 22) tracking, and the clamp-head path."""
+    """Arc (Fig. 21): each cylinder's tracking error r - y in mm (the rods move 100-200 mm,
+    the controllers differ by 0.5-12 mm) and the clamp-head path. Fig. 22: each cylinder's
+    velocity with its reference, and its valve command on a panel of its own."""
     arc_runs = [r for r in runs if r.case == "arc" and "arm" in r.recordings]
     if not arc_runs:
         return None, None
     fig1, ax1 = plt.subplots(3, 1, figsize=(9, 10))
-    fig2, ax2 = plt.subplots(3, 1, figsize=(9, 10), sharex=True)
+    fig2, ax2 = plt.subplots(4, 1, figsize=(9, 12), sharex=True)
     from rnmujoco.physics.kinematics import kinematics
     kin = kinematics()
     for i, run in enumerate(arc_runs):
         rec = run.recordings["arm"]
         t = rec.t_s
-        col = CTRL_COLORS.get(run.controller)
+        st = _style(run.controller, i)
         for k, c in enumerate(CYLINDERS):
             d = rec.data[c]
             if i == 0:
-                ax1[k].plot(t, d["ref_m"] * 1e3, "k--", lw=1.2, label="reference")
                 ax2[k].plot(t, d["ref_vel_m_s"] * 1e3, "k--", lw=1.2, label="reference")
-            ax1[k].plot(t, d["pos_m"] * 1e3, color=col, lw=1, label=run.controller)
-            ax2[k].plot(t, d["vel_m_s"] * 1e3, color=col, lw=1, label=run.controller)
-            ax1[k].set_ylabel(f"{c} rod / mm")
+            ax1[k].plot(t, (d["ref_m"] - d["pos_m"]) * 1e3, label=run.controller, **st)
+            ax2[k].plot(t, d["vel_m_s"] * 1e3, label=run.controller, **st)
+            ax2[2 + k].plot(t, d["u_V"], label=run.controller, **st)
+            ax1[k].set_ylabel(f"{c} error r − y / mm")
             ax2[k].set_ylabel(f"{c} velocity / mm/s")
-            ax2[2].plot(t, d["u_V"], color=col, lw=0.8, ls="-" if c == "AC" else ":",
-                        label=f"{run.controller} {c}")
+            ax2[2 + k].set_ylabel(f"{c} valve command / V")
         x, y = kin.forward(*kin.lengths_from_rods(rec.data["AC"]["pos_m"], rec.data["DE"]["pos_m"]))
         if i == 0:
             xr, yr = kin.forward(*kin.lengths_from_rods(rec.data["AC"]["ref_m"],
                                                         rec.data["DE"]["ref_m"]))
             ax1[2].plot(xr, yr, "k--", lw=1.2, label="planned")
-        ax1[2].plot(x, y, color=col, lw=1, label=run.controller)
+        ax1[2].plot(x, y, label=run.controller, **st)
+    ax1[0].set_xlabel("time / s")
+    ax1[1].set_xlabel("time / s")
     ax1[2].set_xlabel("clamp head x / m")
     ax1[2].set_ylabel("clamp head y / m")
     ax1[2].set_aspect("equal", adjustable="datalim")
-    ax1[1].set_xlabel("time / s")
-    ax2[2].set_ylabel("valve command u / V")
-    ax2[2].set_xlabel("time / s")
+    ax2[3].set_xlabel("time / s")
     for ax in (*ax1, *ax2):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="best")
-    fig1.suptitle("Fig. 21 style — arc: cylinder positions and clamp-head path")
+    fig1.suptitle("Fig. 21 style — arc: tracking errors and clamp-head path")
     fig2.suptitle("Fig. 22 style — arc: cylinder velocities and valve commands")
     fig1.tight_layout()
     fig2.tight_layout()
