@@ -91,6 +91,9 @@ def check_video_size(m: mujoco.MjModel, width: int, height: int, grid: bool) -> 
                         f"{' per panel' if grid else ''}")
 
 
+TRACE_SPACING_M = 0.01
+
+
 class ArmView:
     """Renders one arm simulation with the planned arc and the clamp-head trace."""
 
@@ -104,13 +107,16 @@ class ArmView:
         self.trace: list[np.ndarray] = []
         self.width, self.height = width, height
 
-    def _connector(self, scene, a, b, rgba, width):
+    def _connector(self, scene, a, b, rgba, width_px):
+        """A line segment a-b, ``width_px`` pixels wide: a line geom costs almost nothing to
+        draw, where a capsule per segment (hundreds by the end of the arc) tripled the frame
+        time of the software renderer."""
         if scene.ngeom >= scene.maxgeom:
             return
         g = scene.geoms[scene.ngeom]
-        mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3),
+        mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_LINE, np.zeros(3), np.zeros(3),
                             np.eye(3).ravel(), rgba)
-        mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_CAPSULE, width, a, b)
+        mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_LINE, width_px, a, b)
         scene.ngeom += 1
 
     def frame(self, d: mujoco.MjData) -> np.ndarray:
@@ -118,13 +124,17 @@ class ArmView:
         mujoco.mj_kinematics(m, d)
         pose_cylinders(m, d)
         mujoco.mj_kinematics(m, d)  # mocap bodies take their new pose in the kinematics pass
-        self.trace.append(d.site("O1").xpos.copy())
+        head = d.site("O1").xpos.copy()
+        # a trace point per 10 mm of clamp-head travel (6 px in the default view), not per
+        # frame: the line count, and with it the software renderer's time, stays small
+        if not self.trace or np.linalg.norm(head - self.trace[-1]) >= TRACE_SPACING_M:
+            self.trace.append(head)
         self.renderer.update_scene(d, camera=self.cam)
         scene = self.renderer.scene
         for a, b in zip(self.plan[:-1], self.plan[1:]):
-            self._connector(scene, a, b, PLAN_RGBA, 0.008)
+            self._connector(scene, a, b, PLAN_RGBA, 3.0)
         for a, b in zip(self.trace[:-1], self.trace[1:]):
-            self._connector(scene, a - [0, 0.02, 0], b - [0, 0.02, 0], TRACE_RGBA, 0.012)
+            self._connector(scene, a - [0, 0.02, 0], b - [0, 0.02, 0], TRACE_RGBA, 4.0)
         return self.renderer.render()
 
     def close(self) -> None:
