@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from rnmujoco.errors import DivergenceError, UserError
+from rnmujoco.errors import DivergenceError, UserError, did_you_mean
 from rnmujoco.params import OIL_TEMPERATURE_RANGE_C
 
 __all__ = ["main"]
@@ -115,6 +115,9 @@ def build_parser() -> argparse.ArgumentParser:
         "columns. Bad input: one line 'rnmujoco: error: ...', exit 2; a run that diverges: "
         "exit 3."), epilog="Each command's options: rnmujoco COMMAND --help.")
     parser.add_argument("--version", action="version", version=f"rnmujoco {_version()}")
+    parser.add_argument("--params", dest="params_global", metavar="FILE", default=None,
+                        help="TOML file overriding default parameters (also accepted after "
+                             "the command)")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("plan", help="plan the clamp-head arc and write the cylinder references")
@@ -181,6 +184,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_int_range("seed", 0, 2 ** 32 - 1), default=0,
                    help="seed of the random-load case (default %(default)s)")
     p.add_argument("--out", default="out/compare", help="output folder (default %(default)s)")
+    p.add_argument("--plot-format", choices=["png", "svg", "pdf"], default="png",
+                   help="format of the plots (default %(default)s)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--temperature-c", type=_temperatures, default=None, metavar="T[,T...]",
                    help="oil temperature(s) in degC, e.g. 10,40,70 (default: parameters, 40)")
@@ -220,6 +225,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="runs per task, stepped together by mujoco.batch (default %(default)s)")
     p.add_argument("--serial", action="store_true",
                    help="run each task's runs one after another instead of batched")
+    p.add_argument("--plot-format", choices=["png", "svg", "pdf"], default="png",
+                   help="format of the plots (default %(default)s)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     _add_overload(p)
     _add_common(p)
@@ -372,7 +379,7 @@ def _cmd_compare(args) -> int:
             versus = (v["records"], f"`{args.versus}`")
         summary = run_comparison(params, cases, controllers, load, args.seed, stage, progress,
                                  make_plots=not args.no_plots, temperatures_c=temps,
-                                 versus=versus)
+                                 versus=versus, plot_format=args.plot_format)
     bar.close()
     incomplete = [r for r in summary["records"] if not r["complete"]]
     total = n_runs + (n_runs // len(temps) if args.versus is not None else 0)
@@ -391,7 +398,8 @@ def _cmd_sweep(args) -> int:
     from rnmujoco.simulation.scenarios import SCENARIOS, is_arm_case
 
     if args.case not in SCENARIOS:
-        raise UserError(f"unknown case {args.case!r}; allowed: {', '.join(SCENARIOS)}")
+        raise UserError(f"unknown case {args.case!r}{did_you_mean(args.case, SCENARIOS)}; "
+                        f"allowed: {', '.join(SCENARIOS)}")
     arm = is_arm_case(args.case)
     if not arm and args.load_kg is not None:
         raise UserError(f"--load-kg {args.load_kg} does not apply to the bench case "
@@ -426,7 +434,8 @@ def _cmd_sweep(args) -> int:
 
     summary = run_sweep(params, specs, args.out, scheduler=args.scheduler,
                         processes=args.processes, batch_size=args.batch_size,
-                        batched=not args.serial, progress=progress, make_plots=not args.no_plots)
+                        batched=not args.serial, progress=progress, make_plots=not args.no_plots,
+                        plot_format=args.plot_format)
     bar.close()
     rate = (f", {summary['runs_per_s']:.2f} runs/s" if summary["runs_per_s"] else "")
     print(f"{summary['runs']} runs ({summary['skipped']} already done, {summary['made']} made in "
@@ -503,6 +512,8 @@ def main(argv: list[str] | None = None) -> int:
     warnings.showwarning = _cli_warning
     parser = build_parser()
     args = parser.parse_args(argv)
+    if getattr(args, "params", None) is None and args.params_global is not None:
+        args.params = args.params_global     # rnmujoco --params F compare
     try:
         return int(args.func(args) or 0)
     except UserError as exc:

@@ -2,13 +2,20 @@
 
 from __future__ import annotations
 
-__all__ = ["UserError", "ParameterError", "WorkspaceError", "StrokeError", "DivergenceError",
+__all__ = ["did_you_mean", "UserError", "ParameterError", "WorkspaceError", "StrokeError", "DivergenceError",
            "ControllerError"]
 
 
 class UserError(ValueError):
     """Bad input: printed as one line, exit code 2, no traceback. From Python, the same message
     is raised as this ValueError subclass."""
+
+
+def did_you_mean(name: str, allowed) -> str:
+    """' (did you mean 'x'?)' for the nearest allowed name, or ''."""
+    import difflib
+    close = difflib.get_close_matches(str(name), [str(a) for a in allowed], n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 class ParameterError(UserError, ValueError):

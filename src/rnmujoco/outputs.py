@@ -108,8 +108,13 @@ def save_figure(fig, path: str | Path, dpi: int = 120, params=None, seed=None) -
     """PNG with the provenance in its text chunks (Software, Source = command line, ...)."""
     import matplotlib.pyplot as plt
     prov = provenance(params, seed)
-    meta = {"Software": f"rnmujoco {__version__}", "Source": prov["command_line"],
-            "Comment": json.dumps({k: prov[k] for k in ("params_sha256", "seed")})}
+    software = f"rnmujoco {__version__}"
+    comment = json.dumps({k: prov[k] for k in ("params_sha256", "seed")})
+    meta = {   # the provenance in each format's own metadata fields
+        ".png": {"Software": software, "Source": prov["command_line"], "Comment": comment},
+        ".svg": {"Creator": software, "Source": prov["command_line"], "Description": comment},
+        ".pdf": {"Creator": software, "Subject": prov["command_line"], "Keywords": comment},
+    }[Path(path).suffix.lower()]
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=dpi, metadata=meta)
     plt.close(fig)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -263,13 +265,13 @@ def fig21_22_arc(runs):
     return fig1, fig2
 
 
-def comparison_figures(runs, records, out, params=None, seed=None) -> list:
-    """All comparison plots into ``out`` (``records``: the metric records of ``runs``);
-    returns the paths written."""
-    from functools import partial
-
+def comparison_figures(runs, records, out, params=None, seed=None, fmt: str = "png") -> list:
+    """All comparison plots into ``out`` (``records``: the metric records of ``runs``), as
+    ``fmt`` (png, svg or pdf); returns the paths written."""
     from rnmujoco.outputs import save_figure as _save
-    save_figure = partial(_save, params=params, seed=seed)
+
+    def save_figure(fig, path):
+        return _save(fig, Path(path).with_suffix(f".{fmt}"), params=params, seed=seed)
     paths = []
     by_case = _by_case(runs)
     for case, case_runs in by_case.items():
@@ -290,6 +292,13 @@ def comparison_figures(runs, records, out, params=None, seed=None) -> list:
 
 # ------------------------------------------------------------------ sweeps
 SWEEP_METRICS = ("rms_error_mm", "max_ss_error_mm", "vel_rms_error_mm_s", "rms_jerk_m_s3")
+# axis labels in words and units; the steady-state peak is signed (its direction), so the
+# sweep plots its magnitude, which is what the comparison needs
+SWEEP_LABELS = {"rms_error_mm": "RMS tracking error (mm)",
+                "max_ss_error_mm": "|largest steady-state error| (mm)",
+                "vel_rms_error_mm_s": "RMS velocity error (mm/s)",
+                "rms_jerk_m_s3": "RMS rod jerk (m/s³)"}
+PLOT_FORMATS = ("png", "svg", "pdf")
 
 
 def _sweep_frame(results):
@@ -300,7 +309,9 @@ def _sweep_frame(results):
             d = r.get("direction")
             suffix = r["cylinder"] + (f" {d}" if d and d != "both" else "")
             key = (res["controller"], res["temperature_c"], res["load_kg"], res["seed"], suffix)
-            rows[key] = {k: (np.nan if r.get(k) is None else r[k]) for k in SWEEP_METRICS}
+            rows[key] = {k: (np.nan if r.get(k) is None else
+                             abs(r[k]) if k == "max_ss_error_mm" else r[k])
+                         for k in SWEEP_METRICS}
     return rows
 
 
@@ -333,9 +344,9 @@ def sweep_metric_vs_load(results, metric: str):
                         color=CTRL_COLORS.get(c), marker="o", ms=3, label=label)
                 ax.fill_between(xs, stat(np.nanmin), stat(np.nanmax), color=CTRL_COLORS.get(c),
                                 alpha=0.2, lw=0)
-        ax.set_title(f"{metric} — {suf}")
+        ax.set_title(f"{SWEEP_LABELS.get(metric, metric)} — {suf}", fontsize=9)
         ax.set_xlabel("clamp-head load (kg)" if by_load else "oil temperature (°C)")
-        ax.set_ylabel(metric)
+        ax.set_ylabel(SWEEP_LABELS.get(metric, metric))
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     fig.tight_layout()
@@ -368,7 +379,7 @@ def sweep_heatmap(results, metric: str):
             im = ax.pcolormesh(loads, temps, grid, shading="nearest", cmap="viridis")
             ax.set_xticks(loads if len(loads) <= 8 else loads[::max(1, len(loads) // 6)])
             ax.set_yticks(temps)
-            fig.colorbar(im, ax=ax, label=metric)
+            fig.colorbar(im, ax=ax, label=SWEEP_LABELS.get(metric, metric))
             ax.set_title(f"{c} — {suf}", fontsize=9)
             ax.set_xlabel("clamp-head load (kg)")
             ax.set_ylabel("oil temperature (°C)")
@@ -376,9 +387,12 @@ def sweep_heatmap(results, metric: str):
     return fig
 
 
-def sweep_figures(results, out, params=None) -> list:
-    """The sweep's plots into ``out``; returns the paths written."""
-    from rnmujoco.outputs import save_figure
+def sweep_figures(results, out, params=None, fmt: str = "png") -> list:
+    """The sweep's plots into ``out`` as ``fmt`` (png, svg or pdf); returns the paths written."""
+    from rnmujoco.outputs import save_figure as _save
+
+    def save_figure(fig, path, params=None):
+        return _save(fig, Path(path).with_suffix(f".{fmt}"), params=params)
     paths = []
     present = {k for res in results for r in res["records"] for k, v in r.items()
                if v is not None}

@@ -15,7 +15,7 @@ import numpy as np
 
 from rnmujoco.analysis.metrics import RECORD_KEYS, recording_metrics
 from rnmujoco.control.controllers.plugins import ControllerChoice, resolve_controller
-from rnmujoco.errors import DivergenceError, UserError
+from rnmujoco.errors import DivergenceError, UserError, did_you_mean
 from rnmujoco.params import Params
 from rnmujoco.physics.model import CYLINDERS
 from rnmujoco.simulation.loop import Recording
@@ -43,7 +43,8 @@ RUN_RECORD_KEYS = (*RECORD_KEYS, *EXTRA_KEYS)
 
 def check_case(case: str) -> str:
     if case not in SCENARIOS:
-        raise UserError(f"unknown case {case!r}; allowed: {', '.join(SCENARIOS)}")
+        raise UserError(f"unknown case {case!r}{did_you_mean(case, SCENARIOS)}; allowed: "
+                        f"{', '.join(SCENARIOS)}")
     return case
 
 

@@ -17,7 +17,7 @@ from pathlib import Path
 from rnmujoco.analysis.report import render_report
 from rnmujoco.control.controllers.plugins import ControllerChoice, resolve_controller
 from rnmujoco.control.controllers.plugins import resolve_controllers as _resolve_controllers
-from rnmujoco.errors import UserError
+from rnmujoco.errors import UserError, did_you_mean
 from rnmujoco.experiments.cases import (
     EXTRA_KEYS,
     RUN_RECORD_KEYS,
@@ -42,7 +42,8 @@ def resolve_cases(text: str) -> list[str]:
     names = [c.strip() for c in text.split(",") if c.strip()]
     for n in names:
         if n not in SCENARIOS:
-            raise UserError(f"unknown case {n!r}; allowed: {', '.join(ALL_CASES)}, all")
+            raise UserError(f"unknown case {n!r}{did_you_mean(n, [*SCENARIOS, 'all'])}; "
+                            f"allowed: {', '.join(SCENARIOS)}, all (= {', '.join(ALL_CASES)})")
     return names
 
 
@@ -62,6 +63,7 @@ def _write_timeseries(path: Path, run: Run) -> Path:
 
 def run_comparison(params: Params, cases: list[str], controllers: list[str], load_kg: float,
                    seed: int, out: Path, progress=None, make_plots: bool = True,
+                   plot_format: str = "png",
                    temperatures_c: list[float] | None = None, versus=None) -> dict:
     """Run every (temperature, case, controller), write all outputs; return a summary dict.
     Controller parameters stay as given (tuned at the reference temperature); the oil at each
@@ -95,7 +97,7 @@ def run_comparison(params: Params, cases: list[str], controllers: list[str], loa
     first = [r for r in records if r["temperature_c"] == temps[0]]
     if make_plots:
         from rnmujoco.analysis import plots
-        plot_files = plots.comparison_figures(runs, first, out, params, seed)
+        plot_files = plots.comparison_figures(runs, first, out, params, seed, plot_format)
         files.extend(plot_files)
     report = render_report(first, runs, params, seed, load_kg, cases, controllers,
                            [p.name for p in plot_files], all_records=records, temperatures=temps,

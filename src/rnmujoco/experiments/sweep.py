@@ -263,7 +263,7 @@ def _done(out: Path, spec: RunSpec, params: Params) -> dict | None:
 def run_sweep(params: Params, specs: Sequence[RunSpec], out: str | Path, *,
               scheduler: str | None = None, processes: int = 1, batch_size: int = 64,
               batched: bool = True, progress: Callable[[int, int], None] | None = None,
-              make_plots: bool = True) -> dict:
+              make_plots: bool = True, plot_format: str = "png") -> dict:
     """Run the missing runs of ``specs`` and write the tables, plots and manifest. Returns a
     summary: counts, wall time, runs per second of the runs made here."""
     out = prepare_output_dir(out)
@@ -301,7 +301,7 @@ def run_sweep(params: Params, specs: Sequence[RunSpec], out: str | Path, *,
     files = write_tables(out, ordered)
     if make_plots:
         from rnmujoco.analysis.plots import sweep_figures
-        files += sweep_figures(ordered, out, params)
+        files += sweep_figures(ordered, out, params, plot_format)
     write_manifest(out, files, params, None, runs=n_total, runs_made=len(todo),
                    scheduler=scheduler, processes=processes, batched=batched,
                    batch_size=batch_size)

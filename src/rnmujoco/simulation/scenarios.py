@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rnmujoco.errors import UserError
+from rnmujoco.errors import UserError, did_you_mean
 from rnmujoco.physics.model import CYLINDERS, arm_geometry
 
 __all__ = ["Scenario", "SCENARIOS", "BENCH_CASES", "ARM_CASES", "is_arm_case", "make_scenario"]
@@ -209,7 +209,8 @@ def arc_random_load(cylinder: str | None, control_period_s: float, seed: int = 0
 def make_scenario(name: str, cylinder: str | None, control_period_s: float, seed: int = 0,
                   load_kg: float = 500.0) -> Scenario:
     if name not in SCENARIOS:
-        raise UserError(f"unknown case {name!r}; allowed: {', '.join(SCENARIOS)}, all")
+        raise UserError(f"unknown case {name!r}{did_you_mean(name, SCENARIOS)}; allowed: "
+                        f"{', '.join(SCENARIOS)}")
     if not is_arm_case(name) and cylinder not in CYLINDERS:
         raise UserError(f"unknown cylinder {cylinder!r}; allowed: {', '.join(CYLINDERS)}")
     if isinstance(load_kg, bool) or not isinstance(load_kg, (int, float)) or \

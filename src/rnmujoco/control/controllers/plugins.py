@@ -36,7 +36,7 @@ from typing import Any
 
 from rnmujoco.control.controllers import CONTROLLERS
 from rnmujoco.control.controllers.layout import BUILTIN_KINDS
-from rnmujoco.errors import UserError
+from rnmujoco.errors import UserError, did_you_mean
 
 __all__ = ["ControllerChoice", "resolve_controller", "resolve_controllers", "load_plugin",
            "is_controller_object", "BUILTIN_NAMES"]
@@ -175,7 +175,8 @@ def resolve_controller(controller: Any) -> ControllerChoice:
         if controller in BUILTIN_NAMES:
             return ControllerChoice(controller, builtin=controller, spec=controller)
         if ":" not in controller:
-            raise UserError(f"unknown controller {controller!r}; allowed: "
+            raise UserError(f"unknown controller {controller!r}"
+                            f"{did_you_mean(controller, BUILTIN_NAMES)}; allowed: "
                             f"{', '.join(BUILTIN_NAMES)}, PATH.py:NAME or package.module:NAME")
         obj = load_plugin(controller)
         choice = resolve_controller(obj)
