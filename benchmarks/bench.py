@@ -163,14 +163,71 @@ def main() -> None:
         print(f"controller {name:9s}: {best_of(call, 20000) * 1e6:.2f} us per call")
 
     batched_sweep(params, 64 if args.quick else 256, 2.0 if args.quick else sc.duration_s)
+    render_costs(params)
 
     if not args.quick:
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
             subprocess.run([sys.executable, "-m", "rnmujoco.cli", "compare", "--case", "all",
-                            "--out", tmp], check=True, capture_output=True)
+                            "--out", f"{tmp}/all"], check=True, capture_output=True)
             print(f"rnmujoco compare --case all (36 runs + plots + report): "
                   f"{time.perf_counter() - t0:.1f} s wall")
+            # the same runs without plots, beside the summed time of their simulations
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "rnmujoco.cli", "compare", "--case", "all",
+                            "--no-plots", "--out", f"{tmp}/np"], check=True, capture_output=True)
+            wall = time.perf_counter() - t0
+            from rnmujoco.experiments.cases import case_scenarios
+            sims = 0.0
+            for case in ("square", "sine-load", "const-load-sine", "random-load", "arc"):
+                for name in CONTROLLERS:
+                    for scen in case_scenarios(case, params).values():
+                        t1 = time.perf_counter()
+                        run_scenario(scen, name, params)
+                        sims += time.perf_counter() - t1
+            print(f"rnmujoco compare --case all --no-plots: {wall:.1f} s wall, its 36 "
+                  f"simulations {sims:.1f} s: {wall / sims:.2f} x (goal <= 1.5 x; the rest: "
+                  "Python start-up and imports, metrics, CSV and JSON writing)")
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "rnmujoco.cli", "demo", "--out",
+                            f"{tmp}/demo.mp4"], check=True, capture_output=True)
+            print(f"rnmujoco demo (the default 20 s 1280x720 video): "
+                  f"{time.perf_counter() - t0:.1f} s wall (goal <= 75 s)")
+
+
+def render_costs(params) -> None:
+    """One demo frame (the arm with the planned arc and a full clamp-head trace) beside a bare
+    mujoco.Renderer.render() of the same scene and size, both with shadows, in one run."""
+    from rnmujoco.render import TRACE_SPACING_M, ArmView
+    sc = make_scenario("arc", None, params.simulation.control_period_s, 0,
+                       params.arm.clamp_head_load_kg)
+    plant = ArmPlant(params)
+    plan_xy = np.column_stack(sc.plan.head_xy(np.linspace(0, sc.plan.duration_s, 80)))
+    view = ArmView(plant.m, 1280, 720, plan_xy)
+    # the trace of a whole round trip at its spacing (its longest: the end of the video)
+    xy = sc.plan.head_xy(np.linspace(0, sc.plan.end_time_s, 4000))
+    pts = [np.array([x, 0.0, y]) for x, y in zip(*xy)]
+    trace = [pts[0]]
+    for q in pts[1:]:
+        if np.linalg.norm(q - trace[-1]) >= TRACE_SPACING_M:
+            trace.append(q)
+    d = mujoco.MjData(plant.m)
+    qpos = plant.d.qpos.copy()
+    bare = mujoco.Renderer(plant.m, height=720, width=1280)
+    bare_d = plant.d
+
+    def bare_frame():
+        bare.update_scene(bare_d, camera="side")
+        bare.render()
+    view.frame_at(d, qpos, trace)
+    bare_frame()
+    t_demo = best_of(lambda: view.frame_at(d, qpos, trace), 3, repeat=3)
+    t_bare = best_of(bare_frame, 3, repeat=3)
+    print(f"demo frame 1280x720 (arm + arc + {len(trace)}-point trace, shadows): "
+          f"{t_demo * 1e3:.0f} ms; bare Renderer.render() of the same scene {t_bare * 1e3:.0f} ms: "
+          f"{t_demo / t_bare:.2f} x (goal <= 1.3 x)")
+    view.close()
+    bare.close()
 
 
 def batched_sweep(params, nsim: int, duration_s: float) -> None:

@@ -45,7 +45,8 @@ def test_the_demo_video_reads_back_with_mediapy(video):
     translates it, so both rnmujoco.render.read_video and mediapy.read_video work."""
     import mediapy
 
-    from rnmujoco.render import read_video as rn_read, setup_mediapy
+    from rnmujoco.render import read_video as rn_read
+    from rnmujoco.render import setup_mediapy
     frames = rn_read(video[0])
     assert frames.shape == (21, 240, 320, 3)
     setup_mediapy()
@@ -85,6 +86,50 @@ def test_failed_encode_leaves_no_file(tmp_path, monkeypatch):
     monkeypatch.setattr(render, "overlay", failing)
     out = tmp_path / "x.mp4"
     with pytest.raises(RuntimeError, match="encoder died"):
-        render.run_demo(default_params(), ["pid"], 500.0, out, 160, 120, 10.0, 1.0)
+        render.run_demo(default_params(), ["pid"], 500.0, out, 160, 120, 10.0, 1.0, jobs=1)
     assert not out.exists()
     assert list(tmp_path.iterdir()) == []
+
+
+def test_worker_processes_render_the_same_frames_as_one_process(tmp_path):
+    """Frames rendered by two spawned workers, each with its own EGL context, equal the frames
+    rendered in this process (the simulation runs once, first)."""
+    from rnmujoco import render
+    p = default_params()
+    a, b = tmp_path / "one.mp4", tmp_path / "two.mp4"
+    render.run_demo(p, ["pid", "adrc"], 500.0, a, 160, 120, 10.0, 1.0, jobs=1)
+    render.run_demo(p, ["pid", "adrc"], 500.0, b, 160, 120, 10.0, 1.0, jobs=2)
+    fa, fb = read_video(a)[0], read_video(b)[0]
+    assert fa.shape == fb.shape == (11, 120, 160, 3)
+    assert np.array_equal(fa, fb)
+
+
+def test_fast_quality_drops_the_shadows(tmp_path):
+    from rnmujoco import render
+    p = default_params()
+    full, fast = tmp_path / "full.mp4", tmp_path / "fast.mp4"
+    render.run_demo(p, ["pid"], 500.0, full, 320, 240, 10.0, 0.0, jobs=1, quality="full")
+    render.run_demo(p, ["pid"], 500.0, fast, 320, 240, 10.0, 0.0, jobs=1, quality="fast")
+    a = read_video(full)[0][0].astype(int)
+    b = read_video(fast)[0][0].astype(int)
+    shadow = (slice(160, 172), slice(120, 180))   # the deck where the head's shadow falls
+    assert a[shadow].mean() < b[shadow].mean() - 15
+
+
+def test_a_stored_state_renders_like_the_live_simulation(params=None):
+    """Frames rendered later from a stored joint state (what the worker processes do) equal
+    the frame of the live simulation's MjData: cameras, lights and cylinders included."""
+    import mujoco
+
+    from rnmujoco.physics.plant import ArmPlant
+    from rnmujoco.render import ArmView
+    plant = ArmPlant(default_params(), 500.0)
+    for _ in range(200):
+        plant.step([30.0, -20.0])
+    live = ArmView(plant.m, 160, 120, np.zeros((2, 2)))
+    stored = ArmView(plant.m, 160, 120, np.zeros((2, 2)))
+    a = live.frame(plant.d)
+    b = stored.frame_at(mujoco.MjData(plant.m), plant.d.qpos.copy(), live.trace)
+    live.close()
+    stored.close()
+    assert np.array_equal(a, b)

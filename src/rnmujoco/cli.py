@@ -250,6 +250,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="video height in pixels, even (default %(default)s)")
     p.add_argument("--fps", type=_finite("fps", 0.0, lo_open=True), default=30.0,
                    help="frames per second of simulated time, at most 240 (default %(default)s)")
+    p.add_argument("--jobs", type=_int_range("jobs", 0, 256), default=1,
+                   help="render worker processes (0: one per core; default %(default)s: in this "
+                        "process, since Mesa's software renderer already draws on every core)")
+    p.add_argument("--quality", choices=["full", "fast"], default="full",
+                   help="full: shadows and reflections; fast: neither, about half the render "
+                        "time (default %(default)s)")
     p.add_argument("--duration", type=_finite("duration", 0.0, lo_open=True), default=None,
                    help="seconds of the 20 s round trip to render (default: all)")
     _add_overload(p)
@@ -484,13 +490,13 @@ def _cmd_demo(args) -> int:
         bar.update(done - bar.n)
 
     result = run_demo(params, controllers, load, out, args.width, args.height, args.fps,
-                      args.duration, progress)
+                      args.duration, progress, jobs=args.jobs, quality=args.quality)
     bar.close()
     from rnmujoco.outputs import provenance, write_json
     write_json(out.with_suffix(".json"), {
         **provenance(params, None), "video": out.name, "still": result.still.name,
         "controllers": labels, "load_kg": load, "width": args.width, "height": args.height,
-        "fps": args.fps, "frames": result.frames, "tracking_error_mm": result.errors_mm,
+        "fps": args.fps, "quality": args.quality, "frames": result.frames, "tracking_error_mm": result.errors_mm,
         "diverged": result.diverged})
     print(f"wrote {result.path} ({result.frames} frames, {result.duration_s:.1f} s of video at "
           f"{args.fps:g} fps, {result.size_bytes / 1e6:.2f} MB, {args.width}x{args.height}) in "

@@ -98,7 +98,7 @@ class ArmView:
     """Renders one arm simulation with the planned arc and the clamp-head trace."""
 
     def __init__(self, m: mujoco.MjModel, width: int, height: int, plan_xy: np.ndarray,
-                 max_trace: int = 4000):
+                 max_trace: int = 4000, quality: str = "full"):
         self.m = m
         self.renderer = mujoco.Renderer(m, height=height, width=width,
                                         max_geom=m.ngeom + 200 + len(plan_xy) + max_trace)
@@ -106,6 +106,7 @@ class ArmView:
         self.plan = [np.array([x, 0.0, y]) for x, y in plan_xy]
         self.trace: list[np.ndarray] = []
         self.width, self.height = width, height
+        self.quality = quality
 
     def _connector(self, scene, a, b, rgba, width_px):
         """A line segment a-b, ``width_px`` pixels wide: a line geom costs almost nothing to
@@ -120,6 +121,7 @@ class ArmView:
         scene.ngeom += 1
 
     def frame(self, d: mujoco.MjData) -> np.ndarray:
+        """Render ``d`` as it is, adding its clamp-head position to the trace."""
         m = self.m
         mujoco.mj_kinematics(m, d)
         pose_cylinders(m, d)
@@ -129,11 +131,29 @@ class ArmView:
         # frame: the line count, and with it the software renderer's time, stays small
         if not self.trace or np.linalg.norm(head - self.trace[-1]) >= TRACE_SPACING_M:
             self.trace.append(head)
+        return self._draw(d, self.trace)
+
+    def frame_at(self, d: mujoco.MjData, qpos: np.ndarray, trace: list[np.ndarray]):
+        """Render the state ``qpos`` with the given trace points (for frames rendered out of
+        order, in worker processes)."""
+        d.qpos[:] = qpos
+        m = self.m
+        mujoco.mj_kinematics(m, d)
+        pose_cylinders(m, d)
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_camlight(m, d)    # cameras and lights (a fresh MjData has them at the origin)
+        return self._draw(d, trace)
+
+    def _draw(self, d: mujoco.MjData, trace) -> np.ndarray:
         self.renderer.update_scene(d, camera=self.cam)
         scene = self.renderer.scene
+        if self.quality == "fast":      # no shadows or reflections: about half the time
+            scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+            scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
         for a, b in zip(self.plan[:-1], self.plan[1:]):
             self._connector(scene, a, b, PLAN_RGBA, 3.0)
-        for a, b in zip(self.trace[:-1], self.trace[1:]):
+        for a, b in zip(trace[:-1], trace[1:]):
             self._connector(scene, a - [0, 0.02, 0], b - [0, 0.02, 0], TRACE_RGBA, 4.0)
         return self.renderer.render()
 
@@ -189,10 +209,83 @@ def _lines(ctrl: str, load_kg: float, t: float, loop) -> list[str]:
     return out
 
 
+QUALITIES = ("full", "fast")
+
+
+@dataclass
+class _Panel:
+    """What one controller's panel needs per frame: the joint state, the overlay text, the
+    trace points so far (simulated first, rendered afterwards, possibly elsewhere)."""
+
+    qpos: list[np.ndarray]
+    lines: list[list[str]]
+    trace_len: list[int]
+    trace: list[np.ndarray]
+
+
+def _simulate_frames(loops, labels, load_kg, n_frames, fps, diverged):
+    """Step every loop to each frame time and keep what the frame shows."""
+    from rnmujoco.errors import DivergenceError
+    panels = []
+    scratch = []
+    for lp in loops:
+        panels.append(_Panel([], [], [], []))
+        scratch.append(mujoco.MjData(lp.plant.m))
+    for f in range(n_frames):
+        t_frame = f / fps
+        for ctrl, lp, panel, d in zip(labels, loops, panels, scratch):
+            while not lp.done and lp.k * lp.tc <= t_frame + 1e-9 and ctrl not in diverged:
+                try:
+                    lp.step()
+                except DivergenceError as exc:
+                    diverged[ctrl] = str(exc)
+            d.qpos[:] = lp.plant.d.qpos
+            mujoco.mj_kinematics(lp.plant.m, d)
+            pose_cylinders(lp.plant.m, d)
+            mujoco.mj_kinematics(lp.plant.m, d)
+            head = d.site("O1").xpos.copy()
+            if not panel.trace or np.linalg.norm(head - panel.trace[-1]) >= TRACE_SPACING_M:
+                panel.trace.append(head)
+            lines = _lines(ctrl, load_kg, min(t_frame, lp.k * lp.tc), lp)
+            if ctrl in diverged:
+                lines.append("DIVERGED: " + diverged[ctrl][:60])
+            panel.qpos.append(lp.plant.d.qpos.copy())
+            panel.lines.append(lines)
+            panel.trace_len.append(len(panel.trace))
+    return panels
+
+
+# worker state (one renderer per panel, made in each worker process)
+_W: dict = {}
+
+
+def _worker_init(models, size, plan_xy, quality, panels):
+    _W.update(views=[ArmView(m, size[0], size[1], plan_xy, quality=quality) for m in models],
+              data=[mujoco.MjData(m) for m in models], panels=panels, grid=len(models) > 1)
+
+
+def _render_frame(f: int) -> np.ndarray:
+    tiles = []
+    for view, d, panel in zip(_W["views"], _W["data"], _W["panels"]):
+        img = view.frame_at(d, panel.qpos[f], panel.trace[:panel.trace_len[f]])
+        tiles.append(overlay(img, panel.lines[f]))
+    if not _W["grid"]:
+        return tiles[0]
+    tiles += [np.zeros_like(tiles[0])] * (4 - len(tiles))      # 2 x 2, empty tiles black
+    return np.concatenate([np.concatenate(tiles[:2], axis=1),
+                           np.concatenate(tiles[2:4], axis=1)], axis=0)
+
+
 def run_demo(params, controllers: list, load_kg: float, out: Path, width: int, height: int,
-             fps: float, duration_s: float | None = None, progress=None) -> DemoResult:
+             fps: float, duration_s: float | None = None, progress=None, jobs: int = 1,
+             quality: str = "full") -> DemoResult:
     """Simulate the round-trip arc with each controller (1 to 4: built-in names, plug-in specs
-    or objects) and write one MP4 (a 2 x 2 grid for several) plus a PNG still beside it."""
+    or objects), then render and write one MP4 (a 2 x 2 grid for several) plus a PNG still
+    beside it. The simulation runs first and keeps each frame's state; the frames are then
+    rendered by ``jobs`` worker processes (0: one per core; 1: in this process), in order, into
+    the encoder. ``quality``: "full" (shadows, reflections) or "fast" (neither)."""
+    import multiprocessing as mp
+
     import mediapy
 
     from rnmujoco.control.controllers.plugins import resolve_controller
@@ -201,62 +294,60 @@ def run_demo(params, controllers: list, load_kg: float, out: Path, width: int, h
     from rnmujoco.simulation.runner import make_loop
     from rnmujoco.simulation.scenarios import check_arm_load, make_scenario
     if not 1 <= len(controllers) <= 4:
-        from rnmujoco.errors import UserError
         raise UserError(f"{len(controllers)} controllers given to the demo; allowed: 1 to 4 "
                         "(a 2 x 2 grid)")
+    if quality not in QUALITIES:
+        raise UserError(f"quality {quality!r} is not allowed; allowed: {', '.join(QUALITIES)}")
     choices = [resolve_controller(c) for c in controllers]
-    controllers = [c.label for c in choices]
-    grid = len(controllers) > 1
+    labels = [c.label for c in choices]
+    grid = len(labels) > 1
     check_video_size(_compiled(str(ARM_XML)), width, height, grid)  # before any work
     scenario = make_scenario("arc", None, params.simulation.control_period_s, 0, load_kg)
     check_arm_load(params, load_kg)
     loops = [make_loop(scenario, c, params) for c in choices]
     pw, ph = (width // 2, height // 2) if grid else (width, height)
     plan_xy = np.column_stack(scenario.plan.head_xy(np.linspace(0, scenario.plan.duration_s, 80)))
-    views = [ArmView(lp.plant.m, pw, ph, plan_xy) for lp in loops]
     end = scenario.duration_s if duration_s is None else min(duration_s, scenario.duration_s)
     n_frames = int(math.floor(end * fps + 1e-9)) + 1
     still_at = min(n_frames - 1, int(round(min(end, scenario.plan.duration_s) * fps)))
-    still = None
     diverged: dict[str, str] = {}
-    setup_mediapy()
     t0 = time.perf_counter()
-    from rnmujoco.errors import DivergenceError
+    panels = _simulate_frames(loops, labels, load_kg, n_frames, fps, diverged)
+    models = [lp.plant.m for lp in loops]
+    jobs = min(jobs or (os.cpu_count() or 1), n_frames)
+    setup_mediapy()
+    still = None
     with atomic_path(out) as tmp:
         with mediapy.VideoWriter(tmp, shape=(height, width), fps=fps, codec="h264") as writer:
-            for f in range(n_frames):
-                t_frame = f / fps
-                panels = []
-                for ctrl, lp, view in zip(controllers, loops, views):
-                    while not lp.done and lp.k * lp.tc <= t_frame + 1e-9 and ctrl not in diverged:
-                        try:
-                            lp.step()
-                        except DivergenceError as exc:
-                            diverged[ctrl] = str(exc)
-                    img = view.frame(lp.plant.d)
-                    lines = _lines(ctrl, load_kg, min(t_frame, lp.k * lp.tc), lp)
-                    if ctrl in diverged:
-                        lines.append("DIVERGED: " + diverged[ctrl][:60])
-                    panels.append(overlay(img, lines))
-                if grid:       # 2 x 2, empty tiles black
-                    tiles = panels + [np.zeros_like(panels[0])] * (4 - len(panels))
-                    top = np.concatenate(tiles[:2], axis=1)
-                    bottom = np.concatenate(tiles[2:4], axis=1)
-                    frame = np.concatenate([top, bottom], axis=0)
-                else:
-                    frame = panels[0]
-                writer.add_image(frame)
-                if f == still_at:
-                    still = frame.copy()
-                if progress:
-                    progress(f + 1, n_frames)
-    for v in views:
-        v.close()
+            if jobs <= 1:
+                _worker_init(models, (pw, ph), plan_xy, quality, panels)
+                frames = map(_render_frame, range(n_frames))
+                pool = None
+            else:
+                # fresh processes (spawn): each makes its own EGL context; frames come back in
+                # order, a few in flight, so memory stays bounded
+                pool = mp.get_context("spawn").Pool(
+                    jobs, initializer=_worker_init,
+                    initargs=(models, (pw, ph), plan_xy, quality, panels))
+                frames = pool.imap(_render_frame, range(n_frames), chunksize=4)
+            try:
+                for f, frame in enumerate(frames):
+                    writer.add_image(frame)
+                    if f == still_at:
+                        still = frame.copy()
+                    if progress:
+                        progress(f + 1, n_frames)
+            finally:
+                if pool is not None:
+                    pool.terminate()
+                for v in _W.get("views", []):
+                    v.close()
+                _W.clear()
     still_path = out.with_suffix(".png")
     with atomic_path(still_path) as tmp:
         mediapy.write_image(tmp, still)
     errors = {}
-    for ctrl, lp in zip(controllers, loops):
+    for ctrl, lp in zip(labels, loops):
         rec = lp.recording()
         e = {}
         for c in CYLINDERS:

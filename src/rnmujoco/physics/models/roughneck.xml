@@ -20,6 +20,9 @@
   <visual>
     <global offwidth="1920" offheight="1080" azimuth="90" elevation="-10"/>
     <quality shadowsize="2048"/>
+    <!-- the sun's shadow map covers twice the model's extent: the whole visible deck (with the
+         default 1, the far deck outside the map showed shadow-acne streaks) -->
+    <map shadowclip="2"/>
     <headlight ambient="0.35 0.35 0.35" diffuse="0.6 0.6 0.6" specular="0.1 0.1 0.1"/>
   </visual>
 
