@@ -47,7 +47,7 @@ def test_missing_parameters_file(tmp_path):
 
 
 @pytest.mark.parametrize("argv, needle", [
-    (["compare", "--case", "squares"], "unknown case 'squares'; allowed: square, sine-load"),
+    (["compare", "--case", "squares"], "unknown case 'squares' (did you mean 'square'?); allowed: square, sine-load"),
     (["compare", "--controllers", "pid,lqr"], "unknown controller 'lqr'; allowed: pid, fuzzy-pid"),
     (["compare", "--load-kg", "-3"], "load '-3' is not allowed"),
     (["compare", "--load-kg", "inf"], "not finite"),
