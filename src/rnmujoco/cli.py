@@ -309,6 +309,16 @@ def _cmd_plan(args) -> int:
     return 0
 
 
+def _note_first_compile() -> None:
+    """Say so when the compiled kernels are not cached yet: the first run compiles them (about
+    10 s here), once; numba keeps them in the package's __pycache__ folders."""
+    from rnmujoco.simulation import core
+    cache = Path(core.__file__).parent / "__pycache__"
+    if not any(cache.glob("core.run_ticks-*.nbi")):
+        sys.stderr.write("rnmujoco: compiling the simulation kernels (first run only; numba "
+                         "caches them, later runs start at once)...\n")
+
+
 def _progress_bar(total: int, desc: str):
     from tqdm import tqdm
     return tqdm(total=total, desc=desc, unit="run", leave=False, disable=None,
@@ -322,6 +332,7 @@ def _cmd_tune(args) -> int:
     from rnmujoco.params import load_params
     label = resolve_controller(args.controller).label     # a bad name or plug-in: exit 2 now
     params = load_params(args.params)
+    _note_first_compile()
     out = check_writable_file(args.out or f"out/tuned-{_file_part(label)}.toml", (".toml",))
     bar = _progress_bar(args.budget * args.restarts, f"tune {label}")
     last = [0]
@@ -351,6 +362,7 @@ def _cmd_compare(args) -> int:
     cases = resolve_cases(args.case)
     controllers = resolve_controllers(args.controllers)
     params = _load_params(args)
+    _note_first_compile()
     if args.friction is not None:
         params = params.replace("friction", enabled=1 if args.friction == "on" else 0)
     from rnmujoco.simulation.scenarios import is_arm_case
@@ -416,6 +428,7 @@ def _cmd_sweep(args) -> int:
                         "tcp://HOST:PORT (or tls://, ucx://)")
     controllers = resolve_controllers(args.controllers)
     params = _load_params(args)
+    _note_first_compile()
     if not arm:
         loads = [None]                      # the bench has no clamp head
     else:
@@ -463,6 +476,7 @@ def _cmd_demo(args) -> int:
     from rnmujoco.render import run_demo
 
     params = _load_params(args)
+    _note_first_compile()
     load = params.arm.clamp_head_load_kg if args.load_kg is None else args.load_kg
     if args.fps > 240:
         raise UserError(f"fps {args.fps:g} is not allowed; allowed: up to 240")
