@@ -184,6 +184,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_int_range("seed", 0, 2 ** 32 - 1), default=0,
                    help="seed of the random-load case (default %(default)s)")
     p.add_argument("--out", default="out/compare", help="output folder (default %(default)s)")
+    p.add_argument("--realistic", action="store_true",
+                   help="also run every case with realistic sensing and valve "
+                        "(data/realistic.toml: transducer resolution and noise, 1 ms delay, "
+                        "valve deadband and hysteresis) into DIR/realistic, and put the "
+                        "robustness table in report.md")
     p.add_argument("--plot-format", choices=["png", "svg", "pdf"], default="png",
                    help="format of the plots (default %(default)s)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
@@ -387,6 +392,10 @@ def _cmd_compare(args) -> int:
         if args.friction is not None:
             v_params = v_params.replace("friction", enabled=params.friction.enabled)
         bar.total = n_runs + n_runs // len(temps)
+    if args.realistic:
+        from rnmujoco.experiments.comparison import realistic_params
+        r_params = realistic_params(params)
+        bar.total = (bar.total or n_runs) + n_runs // len(temps)
     t0 = time.perf_counter()
     # the whole folder is written beside --out and swapped in when complete: an interrupted
     # run leaves --out as it was, and old and new files never mix
@@ -395,12 +404,26 @@ def _cmd_compare(args) -> int:
             v = run_comparison(v_params, cases, controllers, load, args.seed, stage / "versus",
                                progress, make_plots=False, temperatures_c=temps[:1])
             versus = (v["records"], f"`{args.versus}`")
+        realistic = None
+        if args.realistic:
+            r = run_comparison(r_params, cases, controllers, load, args.seed,
+                               stage / "realistic", progress, make_plots=False,
+                               temperatures_c=temps[:1])
+            s, v = r_params.sensing, r_params.valve
+            realistic = (r["records"], (
+                f"Realistic (`data/realistic.toml`): transducer resolution {s.resolution_um:g} "
+                f"um, noise {s.noise_rms_um:g} um RMS, bias {s.bias_um:g} um, delay "
+                f"{s.delay_periods} control period(s); valve deadband {v.deadband_pct:g} %, "
+                f"hysteresis {v.hysteresis_pct:g} % of the current range. The controllers "
+                "keep their tuned gains; mean over cylinders (and directions)."))
         summary = run_comparison(params, cases, controllers, load, args.seed, stage, progress,
                                  make_plots=not args.no_plots, temperatures_c=temps,
-                                 versus=versus, plot_format=args.plot_format)
+                                 versus=versus, plot_format=args.plot_format,
+                                 realistic=realistic)
     bar.close()
     incomplete = [r for r in summary["records"] if not r["complete"]]
-    total = n_runs + (n_runs // len(temps) if args.versus is not None else 0)
+    total = n_runs + (n_runs // len(temps) if args.versus is not None else 0) + (
+        n_runs // len(temps) if args.realistic else 0)
     print(f"{total} runs in {time.perf_counter() - t0:.1f} s; wrote {len(summary['files'])} "
           f"files to {out} (report: {out / 'report.md'})")
     if incomplete:

@@ -207,6 +207,27 @@ class TFADRCParams(ADRCParams):
 
 
 # Sections of the file and the type each one is read into.
+@dataclass(frozen=True)
+class SensingParams:
+    """The rod-position transducer and the loop's delay, as every controller sees the rod
+    (all 0 in the clean defaults: exact, every control period; params/realistic.toml states
+    typical datasheet values). The noise is drawn from the run's seed through its own stream."""
+
+    resolution_um: float = _spec(0.0, 1e4, "um", lo_open=False)   # quantisation step
+    noise_rms_um: float = _spec(0.0, 1e4, "um", lo_open=False)    # white noise
+    bias_um: float = _spec(-1e5, 1e5, "um", lo_open=False)       # constant offset
+    delay_periods: int = _spec(0, 100, "control periods", lo_open=False, integer=True)
+
+
+@dataclass(frozen=True)
+class ValveParams:
+    """The proportional valve's imperfections (0 in the clean defaults). The spool lag is
+    ``hydraulics.valve_time_constant_s``."""
+
+    deadband_pct: float = _spec(0.0, 50.0, "% of the current range", lo_open=False)
+    hysteresis_pct: float = _spec(0.0, 50.0, "% of the current range", lo_open=False)
+
+
 SECTIONS: dict[str, type] = {
     "simulation": SimulationParams,
     "hydraulics": HydraulicParams,
@@ -214,6 +235,8 @@ SECTIONS: dict[str, type] = {
     "arm": ArmParams,
     "oil": OilParams,
     "friction": FrictionParams,
+    "sensing": SensingParams,
+    "valve": ValveParams,
     "controllers.pid": PIDParams,
     "controllers.fuzzy-pid": FuzzyPIDParams,
     "controllers.adrc": ADRCParams,

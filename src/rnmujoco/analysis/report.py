@@ -17,7 +17,7 @@ from rnmujoco.params import Params
 from rnmujoco.physics.model import CYLINDERS
 
 __all__ = ["render_report", "paper_table4", "table4_verdicts", "arm_oscillation_table",
-           "versus_table", "PAPER_CLAIMS", "PAPER_TOLERANCE", "CONTROLLER_ORDER"]
+           "versus_table", "realistic_table", "PAPER_CLAIMS", "PAPER_TOLERANCE", "CONTROLLER_ORDER"]
 
 CONTROLLER_ORDER = BUILTIN_NAMES   # the built-ins, in the registry's order
 
@@ -238,8 +238,35 @@ def versus_table(records, other, label_other: str) -> list[str]:
     return lines
 
 
+ROBUSTNESS_ROWS = (("square", "max_ss_error_mm", "square: mean abs. max ss error (mm)"),
+                   ("random-load", "rms_error_mm", "random-load: RMS error (mm)"),
+                   ("arc", "rms_error_mm", "arc: RMS error (mm)"),
+                   ("arc", "vel_rms_error_mm_s", "arc: velocity RMS error (mm/s)"),
+                   ("arc", "osc_vel_rms_mm_s", "arc: oscillation (mm/s)"),
+                   ("arc", "u_sat_pct", "arc: time at the valve limit (%)"))
+
+
+def realistic_table(clean, realistic, controllers) -> list[str]:
+    """The same metrics clean (exact transducer, ideal valve) and realistic (``[sensing]``
+    and ``[valve]`` on), per controller, with the ratio realistic / clean."""
+    rows = [r for r in ROBUSTNESS_ROWS if any(x["case"] == r[0] for x in clean)]
+    lines = ["| metric | " + " | ".join(f"{c}: clean / realistic (ratio)" for c in controllers)
+             + " |", "|" + "---|" * (1 + len(controllers))]
+    for case, key, label in rows:
+        cells = []
+        for c in controllers:
+            a = _mean_metric(clean, case, c, key)
+            b = _mean_metric(realistic, case, c, key)
+            ratio = (f"{b / a:.2f}x" if a not in (None, 0.0) and b is not None
+                     and np.isfinite(a) and np.isfinite(b) else "—")
+            cells.append(f"{_fmt(a)} / {_fmt(b)} ({ratio})")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def render_report(records, runs, params: Params, seed, load_kg, cases, controllers,
-                  plot_names, all_records=None, temperatures=None, versus=None) -> str:
+                  plot_names, all_records=None, temperatures=None, versus=None,
+                  realistic=None) -> str:
     from rnmujoco.outputs import provenance
     prov = provenance(params, seed)
     temps = temperatures or [params.oil.temperature_c]
@@ -269,6 +296,14 @@ def render_report(records, runs, params: Params, seed, load_kg, cases, controlle
                   *versus_table(records, v_records, v_label), "",
                   "With the defaults this is the fair-tuning table: every controller tuned by "
                   "`rnmujoco tune` with the same budget, beside the paper's parameters.", ""]
+    if realistic is not None:
+        r_records, r_note = realistic
+        incomplete_r = sorted({f"{x['case']} {x['controller']}" for x in r_records
+                               if not x["complete"]})
+        lines += ["## Robustness: clean beside realistic sensing and valve", "", r_note, "",
+                  *realistic_table(records, r_records, controllers), ""]
+        if incomplete_r:
+            lines += ["**Realistic runs that diverged:** " + ", ".join(incomplete_r), ""]
     lines += ["## Metric definitions", "", DEFINITIONS, ""]
     if "square" in cases:
         lines += ["## Table 4 layout: square case (ours | the paper's AMESim numbers)", "",

@@ -12,6 +12,7 @@ PNG plots in the style of the paper's Fig. 17-22, plus ``manifest.json``.
 from __future__ import annotations
 
 import re
+from importlib import resources
 from pathlib import Path
 
 from rnmujoco.analysis.report import render_report
@@ -63,7 +64,7 @@ def _write_timeseries(path: Path, run: Run) -> Path:
 
 def run_comparison(params: Params, cases: list[str], controllers: list[str], load_kg: float,
                    seed: int, out: Path, progress=None, make_plots: bool = True,
-                   plot_format: str = "png",
+                   plot_format: str = "png", realistic=None,
                    temperatures_c: list[float] | None = None, versus=None) -> dict:
     """Run every (temperature, case, controller), write all outputs; return a summary dict.
     Controller parameters stay as given (tuned at the reference temperature); the oil at each
@@ -101,11 +102,22 @@ def run_comparison(params: Params, cases: list[str], controllers: list[str], loa
         files.extend(plot_files)
     report = render_report(first, runs, params, seed, load_kg, cases, controllers,
                            [p.name for p in plot_files], all_records=records, temperatures=temps,
-                           versus=versus)
+                           versus=versus, realistic=realistic)
     files.append(write_text(out / "report.md", report))
     write_manifest(out, files, params, seed, load_kg=load_kg, cases=cases,
                    controllers=controllers)
     return {"records": records, "files": files, "runs": runs}
+
+
+def realistic_params(params: Params) -> Params:
+    """``params`` with the ``[sensing]`` and ``[valve]`` sections of ``data/realistic.toml``
+    (typical datasheet values) on top; everything else, the controllers' gains included,
+    as given."""
+    import tomllib
+    doc = tomllib.loads(resources.files("rnmujoco").joinpath("data/realistic.toml").read_text())
+    for section in ("sensing", "valve"):
+        params = params.replace(section, **doc[section])
+    return params
 
 
 def _file_label(label: str) -> str:

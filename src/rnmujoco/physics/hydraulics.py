@@ -37,7 +37,7 @@ import numpy as np
 from numba import njit
 
 from rnmujoco.errors import DivergenceError, ParameterError
-from rnmujoco.params import HydraulicParams, register_check
+from rnmujoco.params import HydraulicParams, ValveParams, register_check
 from rnmujoco.physics.model import arm_geometry
 from rnmujoco.physics.oil import hydraulics_at_temperature
 
@@ -50,14 +50,16 @@ __all__ = ["HydraulicCylinder", "oil_spring_N_m", "natural_frequency_rad_s", "pa
 # parameters (per cylinder)
 # H_CTP: leakage coefficient; the leak is H_CTP (P1 - H_LR P2), H_LR = 1 for the physical
 # piston leak, R = A2/A1 for the paper's load-pressure form. H_IU: valve underlap in mA.
+# H_DB: the spool's overlap (deadband) in mA, H_HY: its hysteresis band in mA (0: ideal valve)
 (H_A1, H_A2, H_BETA, H_PS, H_PT, H_RELIEF, H_CTP, H_V01, H_V02, H_KA, H_IMAX, H_TAU, H_DPCR2,
- H_KFLOW, H_STROKE, H_FRIC, H_FS, H_FC, H_VS, H_LR, H_IU,
- N_HP) = range(22)
+ H_KFLOW, H_STROKE, H_FRIC, H_FS, H_FC, H_VS, H_LR, H_IU, H_DB, H_HY,
+ N_HP) = range(24)
 # state (S_MAKEUP: volume the anti-cavitation check valves fed from the return line)
 # S_ECLAMP: oil energy the relief (-) and anti-cavitation (+) valves change by clamping pressures
+# S_HYS: the command after the hysteresis band (the spool's backlash output), in mA
 (S_P1, S_P2, S_I, S_Q1, S_Q2, S_QL, S_F, S_RELIEF, S_ESUP, S_ETHR, S_ELEAK, S_EROD, S_EBND,
- S_MAKEUP, S_ECLAMP,
- N_HS) = range(16)
+ S_MAKEUP, S_ECLAMP, S_HYS,
+ N_HS) = range(17)
 
 
 
@@ -109,6 +111,14 @@ def cylinder_step(hp, hs, u_V, y_m, ydot_m_s, dt, n):
         i_cmd = i_max
     elif i_cmd < -i_max:
         i_cmd = -i_max
+    hy = hp[H_HY]
+    if hy > 0.0:     # hysteresis: the spool follows the command only beyond a band of play
+        half = 0.5 * hy
+        if i_cmd > hs[S_HYS] + half:
+            hs[S_HYS] = i_cmd - half
+        elif i_cmd < hs[S_HYS] - half:
+            hs[S_HYS] = i_cmd + half
+        i_cmd = hs[S_HYS]
     tau = hp[H_TAU]
     if tau > 0.0:
         hs[S_I] += (i_cmd - hs[S_I]) * (1.0 - math.exp(-dt / tau))
@@ -131,6 +141,9 @@ def cylinder_step(hp, hs, u_V, y_m, ydot_m_s, dt, n):
     # land openings (in mA of spool travel) of the underlapped 4/3 valve: P->A and B->T open
     # with +i, A->T and P->B with -i; each passes the underlap iu at null
     iu = hp[H_IU]
+    db = hp[H_DB]
+    if db > 0.0:     # overlapped spool: no land opens until the spool has moved through db
+        i = i - db if i > db else (i + db if i < -db else 0.0)
     o_pa = max(iu + i, 0.0)
     o_at = max(iu - i, 0.0)
     p_relief = hp[H_RELIEF]
@@ -278,7 +291,7 @@ class HydraulicCylinder:
     """
 
     def __init__(self, params: HydraulicParams, stroke_m: float, name: str = "cylinder",
-                 leakage: bool = True):
+                 leakage: bool = True, valve: ValveParams | None = None):
         p = params
         self.params = p
         self.name = name
@@ -304,6 +317,12 @@ class HydraulicCylinder:
             self.v02, p.amplifier_gain_mA_V, p.current_limit_mA, p.valve_time_constant_s,
             p.laminar_transition_Pa ** 2, self.k_flow, self.stroke_m)
         hp[H_LR], hp[H_IU] = self.leak_ratio, self.underlap_mA
+        # a real valve (the [valve] section, off in the clean defaults): an overlapped spool
+        # (deadband) has no underlap, hence no null leakage through the lands
+        hp[H_DB] = valve.deadband_pct * 1e-2 * p.current_limit_mA if valve else 0.0
+        hp[H_HY] = valve.hysteresis_pct * 1e-2 * p.current_limit_mA if valve else 0.0
+        if hp[H_DB] > 0.0:
+            hp[H_IU] = self.underlap_mA = 0.0
         self.hp = hp
         self.hs = np.zeros(N_HS)
         self._n_sub: dict[float, int] = {}     # sub-steps per dt (parameters are fixed)

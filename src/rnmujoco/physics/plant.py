@@ -215,7 +215,7 @@ class BenchPlant(Plant):
         self.name = cylinder
         self._stroke = float(self.m.jnt_range[self.m.joint("rod").id][1])
         self.hydraulics = {cylinder: HydraulicCylinder(hydraulics_at(params), self._stroke, cylinder,
-                                                       leakage=leakage)}
+                                                       leakage=leakage, valve=params.valve)}
         self._cyl = self.hydraulics[cylinder]
         self._act = self.m.actuator("cylinder").id
         self._load_act = self.m.actuator("load").id
@@ -271,7 +271,7 @@ class ArmPlant(Plant):
         self.kin = kinematics()
         self.hydraulics = {
             name: HydraulicCylinder(hydraulics_at(params), self.kin.geo.stroke_m(name), name,
-                                    leakage=leakage)
+                                    leakage=leakage, valve=params.valve)
             for name in CYLINDERS}
         self._ten = [self.m.tendon(n).id for n in CYLINDERS]
         self._act = [self.m.actuator(n).id for n in CYLINDERS]

@@ -25,6 +25,7 @@ import numpy as np
 from rnmujoco.errors import DivergenceError
 from rnmujoco.params import Params
 from rnmujoco.physics.plant import _BAD_WARNINGS, BAD_WARNING, OK, ArmPlant, raise_status
+from rnmujoco.physics.sensing import no_sensing
 from rnmujoco.simulation.core import (
     ControllerBank,
     CylinderBank,
@@ -59,6 +60,9 @@ class BatchedLoop:
                     first.n, first.n_sub, first.tc, first.cyls, type(first.plant),
                     first.has_head):
                 raise ValueError("batched loops must share plant kind, cylinders, length and rates")
+            if lp.sensing.on:
+                raise ValueError("batched loops run with the exact transducer; a loop with "
+                                 "[sensing] on runs on its own")
         self.loops = list(loops)
         self.nsim = len(loops)
         self.n, self.n_sub, self.tc = first.n, first.n_sub, first.tc
@@ -141,8 +145,9 @@ class BatchedLoop:
         """All ticks for every simulation (``progress(k)`` every 1000 ticks)."""
         bt, alive = self.batch, self.alive
         rates, *bundles = self.bundles()
+        sens = no_sensing(len(self.loops[0].cyls))
         for k in range(self.n):
-            batch_control_tick(k, rates, *bundles, alive)
+            batch_control_tick(k, rates, *bundles, sens, alive)
             ids = None if alive.all() else np.flatnonzero(alive)
             for _ in range(self.n_sub):
                 batch_apply_forces(rates, *bundles, alive)

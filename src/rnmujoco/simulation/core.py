@@ -21,6 +21,7 @@ from numba import njit
 from rnmujoco.control.controllers.step import controller_step
 from rnmujoco.physics.hydraulics import S_F, S_P1, S_P2
 from rnmujoco.physics.plant import OK, apply_forces, arm_gravity_loads, check_state
+from rnmujoco.physics.sensing import measure
 from rnmujoco.simulation.mjffi import call_mj
 
 __all__ = ["Rates", "MujocoViews", "CylinderBank", "ControllerBank", "TickInputs", "Recorder",
@@ -28,7 +29,8 @@ __all__ = ["Rates", "MujocoViews", "CylinderBank", "ControllerBank", "TickInputs
            "batch_check", "N_REC"]
 
 # recorded quantities, in rnmujoco.simulation.loop.QUANTITIES order
-R_REF, R_POS, R_VEL, R_REFVEL, R_U, R_P1, R_P2, R_F, R_LOAD, N_REC = range(10)
+# (R_MEAS: the controllers' measurement of the rod position, rnmujoco.physics.sensing)
+R_REF, R_POS, R_VEL, R_REFVEL, R_U, R_P1, R_P2, R_F, R_LOAD, R_MEAS, N_REC = range(11)
 
 #: control ticks and physics steps: physics steps per tick, physics step [s], control period [s]
 Rates = namedtuple("Rates", "n_sub dt_s tc_s")
@@ -54,7 +56,7 @@ Recorder = namedtuple("Recorder", "rec terms record_terms status")
 
 
 @njit(cache=True)
-def control_tick(k, tc, mj, cyl, ctl, inp, out):
+def control_tick(k, tc, mj, cyl, ctl, inp, out, sens):
     """Tick k: measure each rod, run its controller, record; u and fl hold for the tick, and so
     does the external clamp-head force (world z component ``xfrc[head_i]``, positive down)."""
     if inp.has_head:
@@ -66,9 +68,10 @@ def control_tick(k, tc, mj, cyl, ctl, inp, out):
     rec, cs, hs, u, fl = out.rec, ctl.cs, cyl.hs, inp.u, inp.fl
     for c in range(ctl.kinds.shape[0]):
         y = pos[pidx[c]] - poff[c]
+        ym = measure(sens, k, c, y)          # what the controller sees (y when exact)
         r = inp.ref[k, c]
         u[c] = controller_step(ctl.kinds[c], ctl.cp[c], cs[c], ctl.g3, ctl.g3n, ctl.g2,
-                               ctl.g2n, r, y, tc)
+                               ctl.g2n, r, ym, tc)
         if inp.has_load:
             fl[c] = inp.loads[k, c]
         rec[k, c, R_REF] = r
@@ -80,6 +83,7 @@ def control_tick(k, tc, mj, cyl, ctl, inp, out):
         rec[k, c, R_P2] = hs[c, S_P2]
         rec[k, c, R_F] = hs[c, S_F]
         rec[k, c, R_LOAD] = fl[c]
+        rec[k, c, R_MEAS] = ym
         if out.record_terms:
             for j in range(cs.shape[1]):
                 out.terms[k, c, j] = cs[c, j]
@@ -92,7 +96,7 @@ def _physics_step(rates, mj, cyl, inp):
 
 
 @njit(cache=True)
-def run_ticks(k0, k1, rates, mj, cyl, ctl, inp, out, measured):
+def run_ticks(k0, k1, rates, mj, cyl, ctl, inp, out, sens, measured):
     """Ticks k0 <= k < k1 of one MjData. ``measured``: the caller has already run the first
     tick's mj_step1 (to give Python controllers the measurement). Stops after a tick whose
     state fails :func:`rnmujoco.physics.plant.check_state`; returns the number of ticks
@@ -100,7 +104,7 @@ def run_ticks(k0, k1, rates, mj, cyl, ctl, inp, out, measured):
     for k in range(k0, k1):
         if not (measured and k == k0):
             call_mj(mj.step1, mj.model, mj.data)
-        control_tick(k, rates.tc_s, mj, cyl, ctl, inp, out)
+        control_tick(k, rates.tc_s, mj, cyl, ctl, inp, out, sens)
         for s in range(rates.n_sub):
             if s > 0:
                 call_mj(mj.step1, mj.model, mj.data)
@@ -129,12 +133,13 @@ def _row_of_batch(b, mj, cyl, ctl, inp, out):
 
 
 @njit(cache=True)
-def batch_control_tick(k, rates, mj, cyl, ctl, inp, out, alive):
-    """:func:`control_tick` for every live simulation b of a batch."""
+def batch_control_tick(k, rates, mj, cyl, ctl, inp, out, sens, alive):
+    """:func:`control_tick` for every live simulation b of a batch (batches run with the exact
+    transducer: ``sens`` is off)."""
     for b in range(ctl.kinds.shape[0]):
         if alive[b]:
             mj_b, cyl_b, ctl_b, inp_b, out_b = _row_of_batch(b, mj, cyl, ctl, inp, out)
-            control_tick(k, rates.tc_s, mj_b, cyl_b, ctl_b, inp_b, out_b)
+            control_tick(k, rates.tc_s, mj_b, cyl_b, ctl_b, inp_b, out_b, sens)
 
 
 @njit(cache=True)

@@ -26,6 +26,7 @@ from rnmujoco.control.controllers.layout import BUILTIN_KINDS, KIND_EXTERNAL, N_
 from rnmujoco.errors import ControllerError, DivergenceError
 from rnmujoco.physics.hydraulics import H_IMAX, H_KA
 from rnmujoco.physics.plant import _BAD_WARNINGS, OK, Plant, raise_status
+from rnmujoco.physics.sensing import Sensing, measure, no_sensing
 from rnmujoco.simulation.core import (
     ControllerBank,
     CylinderBank,
@@ -55,7 +56,7 @@ def controller_label(ctl) -> str:
 
 # per-cylinder recorded quantities (SI inside; converted to mm, kN, MPa only when written)
 QUANTITIES = ("ref_m", "pos_m", "vel_m_s", "ref_vel_m_s", "u_V", "p1_Pa", "p2_Pa", "force_N",
-              "load_N")
+              "load_N", "meas_m")
 
 
 @dataclass
@@ -89,7 +90,8 @@ class ClosedLoop:
     def __init__(self, plant: Plant, controllers: Mapping[str, Controller],
                  reference_m: Mapping[str, np.ndarray], reference_vel_m_s: Mapping[str, np.ndarray],
                  control_period_s: float, load_N: Mapping[str, np.ndarray] | None = None,
-                 record_terms: bool = True, head_force_N: np.ndarray | None = None):
+                 record_terms: bool = True, head_force_N: np.ndarray | None = None,
+                 sensing: Sensing | None = None):
         self.plant = plant
         self.controllers = controllers
         self.tc = control_period_s
@@ -151,6 +153,11 @@ class ClosedLoop:
         self._fn = mujoco_step_addresses()
         self._bundles = None
         self._tick_fn = None
+        # the transducer the controllers read through (rnmujoco.physics.sensing; exact if None)
+        self.sensing = sensing if sensing is not None else no_sensing(nc)
+        if self.sensing.on and self.sensing.noise.shape[0] < self.n and \
+                self.sensing.noise.any():
+            raise ValueError("sensing noise must have one row per control tick")
         self.k = 0
 
     @property
@@ -187,7 +194,8 @@ class ClosedLoop:
         t = k * self.tc
         for i, ctl in self.external.items():
             c = self.cyls[i]
-            y = float(pos[self.plant.pidx[i]] - self.plant.poff[i])
+            y = float(measure(self.sensing, k, i,
+                              float(pos[self.plant.pidx[i]] - self.plant.poff[i])))
             u = self._call_external(ctl, c, t, float(self.ref[k, i]), y, self.tc)
             try:
                 u = float(u)
@@ -208,7 +216,7 @@ class ClosedLoop:
         k1 = min(self.n, self.k + ticks)
         args = self.bundles()
         if not self.external:
-            k = run_ticks(self.k, k1, *args, False)
+            k = run_ticks(self.k, k1, *args, self.sensing, False)
         else:
             # tick by tick: mj_step1 here, the Python controllers' commands, then the compiled
             # rest of the tick (control of the built-in ones, record, physics steps)
@@ -240,10 +248,11 @@ class ClosedLoop:
         bundles costs about 13 us per call, more than the tick itself."""
         fn = self._tick_fn
         if fn is not None:
-            return fn(k, k + 1, *args, True)
-        k1 = run_ticks(k, k + 1, *args, True)
+            return fn(k, k + 1, *args, self.sensing, True)
+        k1 = run_ticks(k, k + 1, *args, self.sensing, True)
         try:
-            sig = tuple(run_ticks.typeof_pyval(a) for a in (k, k + 1, *args, True))
+            sig = tuple(run_ticks.typeof_pyval(a)
+                        for a in (k, k + 1, *args, self.sensing, True))
             self._tick_fn = run_ticks.overloads[sig].entry_point
         except (KeyError, TypeError):
             self._tick_fn = run_ticks       # keep the dispatcher

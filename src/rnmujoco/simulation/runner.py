@@ -6,6 +6,7 @@ from rnmujoco.control.controllers.plugins import resolve_controller
 from rnmujoco.errors import DivergenceError
 from rnmujoco.params import Params
 from rnmujoco.physics.plant import ArmPlant, BenchPlant
+from rnmujoco.physics.sensing import make_sensing
 from rnmujoco.simulation.loop import ClosedLoop, Recording, run_loop
 from rnmujoco.simulation.scenarios import Scenario
 
@@ -33,9 +34,10 @@ def make_loop(scenario: Scenario, controller, params: Params,
     choice = resolve_controller(controller)
     plant = build_plant(scenario, params)
     controllers = {c: choice.make(c, params, scenario.kind) for c in scenario.cylinders}
+    sensing = make_sensing(params, len(scenario.t_s), len(scenario.cylinders), scenario.seed)
     return ClosedLoop(plant, controllers, scenario.reference_m, scenario.reference_vel_m_s,
                       params.simulation.control_period_s, scenario.load_N, record_terms,
-                      scenario.head_force_N)
+                      scenario.head_force_N, sensing)
 
 
 def run_scenario(scenario: Scenario, controller, params: Params, progress=None,
