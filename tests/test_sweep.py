@@ -158,3 +158,38 @@ def test_batched_and_one_by_one_sweeps_give_the_same_records(params):
     forced = S.run_specs(specs, params, batch_min_runs=1)
     assert strip(one_by_one) == strip(forced)
     assert all(r["status"] == "ok" for r in forced)
+
+
+def test_perturbations_are_drawn_per_seed_recorded_and_applied(params, tmp_path):
+    """--perturb KEY=±P%: each seed draws its factor in [1 - P, 1 + P]; the run id and the
+    tidy table record it, and the run uses the perturbed value (a stiffer or softer oil changes
+    the arc's errors)."""
+    from rnmujoco.experiments.sweep import parse_perturbation
+    key = parse_perturbation("hydraulics.bulk_modulus_Pa=±20%")
+    assert key == ("hydraulics.bulk_modulus_Pa", 0.2)
+    assert parse_perturbation("friction.coulomb_N=+-5%") == ("friction.coulomb_N", 0.05)
+    specs = S.sweep_specs("arc", ["pid"], [500.0], [40.0], 3, True, [key])
+    factors = [s.drawn["hydraulics.bulk_modulus_Pa"] for s in specs]
+    assert len(set(factors)) == 3 and all(0.8 <= f <= 1.2 for f in factors)
+    assert S.sweep_specs("arc", ["pid"], [500.0], [40.0], 3, True, [key])[1].drawn == \
+        specs[1].drawn                                   # reproducible per seed
+    summary = S.run_sweep(params, specs, tmp_path, make_plots=False)
+    rows = list(csv.DictReader(open(tmp_path / "sweep.csv")))
+    for s, f, r in zip(specs, factors, rows):
+        assert r["run_id"] == s.run_id and f"x{f:.4f}" in r["run_id"]
+        beta = params.hydraulics.bulk_modulus_Pa * f
+        assert r["perturbed"] == f"hydraulics.bulk_modulus_Pa={beta:.6g} (x{f:.4f})"
+    errs = [float(r["rms_error_mm_DE"]) for r in rows]
+    assert summary["failed"] == 0 and len(set(errs)) == 3
+
+
+@pytest.mark.parametrize("text, msg", [
+    ("hydraulics.leakage_model=±5%", "is not a numeric parameter"),
+    ("hydraulics.bulk_modulus_Pa=10%", "allowed: SECTION.KEY=±P%"),
+    ("nosuch.key=±5%", "is not a numeric parameter"),
+    ("hydraulics.bulk_modulus_Pa=±150%", "allowed: 0 < P < 100"),
+])
+def test_bad_perturbations_are_one_line_errors(text, msg, tmp_path, capsys):
+    rc = main(["sweep", "--controllers", "pid", "--perturb", text, "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert rc == 2 and msg in err and err.count("\n") == 1

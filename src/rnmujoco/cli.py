@@ -230,6 +230,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="runs per task, stepped together by mujoco.batch (default %(default)s)")
     p.add_argument("--serial", action="store_true",
                    help="run each task's runs one after another instead of batched")
+    p.add_argument("--perturb", action="append", default=[], metavar="KEY=±P%",
+                   help="draw parameter KEY (section.key, e.g. hydraulics.bulk_modulus_Pa) "
+                        "uniformly within ±P %% per seed, on top of the grids; repeatable")
     p.add_argument("--plot-format", choices=["png", "svg", "pdf"], default="png",
                    help="format of the plots (default %(default)s)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
@@ -463,8 +466,10 @@ def _cmd_sweep(args) -> int:
     if n_runs > MAX_SWEEP_RUNS:
         raise UserError(f"the grids give {n_runs:,} runs; allowed: at most {MAX_SWEEP_RUNS:,} "
                         "per sweep (split it into several --out folders)")
-    specs = sweep_specs(args.case, controllers, loads, temps, args.seeds, friction)
-    if args.case == "arc" and args.seeds > 1:
+    from rnmujoco.experiments.sweep import parse_perturbation
+    perturb = [parse_perturbation(t) for t in args.perturb]
+    specs = sweep_specs(args.case, controllers, loads, temps, args.seeds, friction, perturb)
+    if args.case == "arc" and args.seeds > 1 and not perturb:
         print(f"note: the arc is deterministic; its {args.seeds} seeds repeat each run "
               "(arc-random-load draws a clamp-head force history per seed)")
     from tqdm import tqdm

@@ -24,11 +24,13 @@ sweep runs them again.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
 import re
 import time
+import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -49,7 +51,8 @@ PINNED_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THRE
 # batched against 2.8 s one by one, 16 runs 7.4 s against 6.7 s, 256 runs 8.1 against 8.5 us
 # per simulated step (make bench); the results are bit-identical either way (tested)
 BATCH_MIN_RUNS = 32
-SPEC_KEYS = ("run_id", "case", "controller", "load_kg", "temperature_c", "seed", "friction")
+SPEC_KEYS = ("run_id", "case", "controller", "load_kg", "temperature_c", "seed", "friction",
+             "perturbed")
 STATUS_KEYS = ("status", "error", "wall_s")
 METRICS = tuple(k for k in RECORD_KEYS if k not in ("case", "controller", "cylinder",
                                                      "direction"))
@@ -69,13 +72,27 @@ class RunSpec:
     #: a plug-in's spec (PATH.py:NAME or package.module:NAME; ``controller`` is its label),
     #: which every worker resolves itself; None for a built-in controller
     plugin: str | None = None
+    #: parameter perturbations ((section.key, fraction), ...): each drawn per seed
+    perturb: tuple = ()
+
+    @property
+    def drawn(self) -> dict[str, float]:
+        """The perturbation factors this run draws: uniform in [1 - P, 1 + P] per key, from
+        (seed, the key) through a stream of their own, so a key's draw does not depend on
+        which other keys are perturbed."""
+        out = {}
+        for key, frac in self.perturb:
+            rng = np.random.default_rng([self.seed, zlib.crc32(key.encode())])
+            out[key] = float(1.0 + rng.uniform(-frac, frac))
+        return out
 
     @property
     def run_id(self) -> str:
         load = "" if self.load_kg is None else f"{self.load_kg:g}kg_"
         label = re.sub(r"[^A-Za-z0-9_.-]+", "_", self.controller)
+        pert = "".join(f"_{k.rsplit('.', 1)[-1]}x{v:.4f}" for k, v in self.drawn.items())
         return (f"{self.case}_{label}_{load}{self.temperature_c:g}C_"
-                f"s{self.seed}_{'fric' if self.friction else 'nofric'}")
+                f"s{self.seed}_{'fric' if self.friction else 'nofric'}{pert}")
 
     @property
     def controller_spec(self) -> str:
@@ -114,8 +131,33 @@ def parse_grid(text: str, kind: str = "load", lo: float = 0.0) -> list[float]:
     return values
 
 
+def parse_perturbation(text: str) -> tuple[str, float]:
+    """``section.key=±P%`` (also ``+-P%`` or ``+/-P%``) -> (section.key, P / 100); the key must be
+    a numeric parameter, P in (0, 100)."""
+    from rnmujoco.params import SECTIONS
+    m = re.fullmatch(r"\s*([\w.-]+)\s*=\s*(?:±|\+-|\+/-)\s*([0-9.eE+-]+)\s*%\s*", text)
+    if not m:
+        raise UserError(f"--perturb {text!r} is not allowed; allowed: SECTION.KEY=±P% "
+                        "(e.g. hydraulics.bulk_modulus_Pa=±10%)")
+    key, pct = m.group(1), float(m.group(2))
+    section, _, name = key.rpartition(".")
+    cls = SECTIONS.get(section)
+    fields = {f.name: f for f in dataclasses.fields(cls)} if cls else {}
+    if name not in fields or "choices" in fields[name].metadata or \
+            fields[name].metadata.get("integer"):
+        numeric = [f"{s}.{f.name}" for s, c in SECTIONS.items() if not s.startswith("controll")
+                   for f in dataclasses.fields(c) if "choices" not in f.metadata
+                   and not f.metadata.get("integer")]
+        raise UserError(f"--perturb {key!r} is not a numeric parameter; allowed: e.g. "
+                        f"{', '.join(numeric[:8])}, ...")
+    if not 0.0 < pct < 100.0:
+        raise UserError(f"--perturb {key}: ±{pct:g}% is not allowed; allowed: 0 < P < 100")
+    return key, pct / 100.0
+
+
 def sweep_specs(case: str, controllers: Sequence, loads_kg: Sequence[float | None],
-                temperatures_c: Sequence[float], seeds: int, friction: bool) -> list[RunSpec]:
+                temperatures_c: Sequence[float], seeds: int, friction: bool,
+                perturb: Sequence[tuple[str, float]] = ()) -> list[RunSpec]:
     """The product of the grids, in a fixed order (loads [None] for a bench case).
     ``controllers``: built-in names, plug-in specs or :class:`ControllerChoice` objects."""
     from rnmujoco.control.controllers.plugins import resolve_controller
@@ -126,7 +168,7 @@ def sweep_specs(case: str, controllers: Sequence, loads_kg: Sequence[float | Non
                             "needs a spec its workers can import: PATH.py:NAME or "
                             "package.module:NAME")
     return [RunSpec(case, c.label, None if kg is None else float(kg), float(t), s, friction,
-                    None if c.compiled else c.spec)
+                    None if c.compiled else c.spec, tuple(perturb))
             for t in temperatures_c for kg in loads_kg for c in choices for s in range(seeds)]
 
 
@@ -138,6 +180,9 @@ def _scenarios(spec: RunSpec, params: Params):
 def _params_for(spec: RunSpec, params: Params) -> Params:
     from rnmujoco.physics.oil import at_temperature
     p = params.replace("friction", enabled=1 if spec.friction else 0)
+    for key, factor in spec.drawn.items():      # the run's perturbed parameters
+        section, _, name = key.rpartition(".")
+        p = p.replace(section, **{name: getattr(p[section], name) * factor})
     return at_temperature(p, spec.temperature_c)
 
 
@@ -228,7 +273,12 @@ def run_specs(specs: Sequence[RunSpec], params: Params, batched: bool = True,
 
 def _jsonable(res: dict, params: Params) -> dict:
     s = res["spec"]
+    drawn = []
+    for key, factor in s.drawn.items():
+        section, _, name = key.rpartition(".")
+        drawn.append(f"{key}={getattr(params[section], name) * factor:.6g} (x{factor:.4f})")
     return {**asdict(s), "run_id": s.run_id, "params_sha256": params.sha256,
+            "perturbed": "; ".join(drawn),
             "status": res["status"], "error": res["error"], "wall_s": res["wall_s"],
             "records": [{k: clean(v) for k, v in r.items()} for r in res["records"]]}
 

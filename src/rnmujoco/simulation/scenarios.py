@@ -171,7 +171,8 @@ def arc_capacity_kg(params) -> float:
     from rnmujoco.control.trajectory import plan_arc
     from rnmujoco.physics.plant import static_capacity_kg
     plan = plan_arc()
-    key = (params.hydraulics, params.friction, params.simulation)   # what the statics depend on
+    h = params.hydraulics   # the statics depend on the model and these only
+    key = (h.supply_pressure_Pa, h.area_cap_m2, h.area_rod_m2)
     if key not in _CAPACITY_KG:
         poses = [(plan.rod_m("AC", t), plan.rod_m("DE", t))
                  for t in np.linspace(0.0, plan.duration_s, 21)]
