@@ -144,6 +144,7 @@ def main() -> None:
         print(f"closed-loop arc, {label:9s}: {per_step * 1e6:6.2f} us per physics step "
               f"({per_step / bare:4.2f} x bare), whole 20 s arc run in {wall:.3f} s = "
               f"{sc.duration_s / wall:6.1f} x real time")
+    env_step_cost(params, per_step_of["pid"] * round(params.simulation.control_period_s / dt))
     print(f"plug-in protocol: a pure-Python PID (examples/sliding_mode.py:PythonPID, called "
           f"once per 1 kHz tick) costs {per_step_of['python-pid'] / per_step_of['pid']:.2f} x "
           f"the compiled built-in PID per physics step (goal <= 3 x)")
@@ -193,6 +194,24 @@ def main() -> None:
                             f"{tmp}/demo.mp4"], check=True, capture_output=True)
             print(f"rnmujoco demo (the default 20 s 1280x720 video): "
                   f"{time.perf_counter() - t0:.1f} s wall (goal <= 75 s)")
+
+
+def env_step_cost(params, tick_s: float) -> None:
+    """One env.step of rnmujoco/RoughneckArc-v0 (frame_skip 1: one control tick, the policy's
+    action held) beside one compiled closed-loop control tick of the built-in PID."""
+    from rnmujoco.gym_env import RoughneckArcEnv
+    env = RoughneckArcEnv()
+    env.reset(seed=0)
+    a = np.array([10.0, -10.0])
+    for _ in range(100):
+        env.step(a)
+    n = 2000
+    t0 = time.perf_counter()
+    for _ in range(n):
+        env.step(a)
+    step = (time.perf_counter() - t0) / n
+    print(f"gymnasium env.step (one control tick): {step * 1e6:.1f} us; compiled closed-loop "
+          f"tick (PID) {tick_s * 1e6:.1f} us: {step / tick_s:.2f} x (goal <= 5 x)")
 
 
 def render_costs(params) -> None:

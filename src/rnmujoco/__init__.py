@@ -20,5 +20,11 @@ __version__ = "0.1.0"
 from rnmujoco.api import Result, compare, load_params, simulate  # noqa: E402
 from rnmujoco.errors import ControllerError, DivergenceError, ParameterError, UserError  # noqa: E402
 
+try:     # the Gymnasium environment's id, rnmujoco/RoughneckArc-v0 (rnmujoco.gym_env)
+    from rnmujoco.gym_env import register as _register_env  # noqa: E402
+    _register_env()
+except ImportError:       # gymnasium is a dependency; tolerate a partial environment
+    pass
+
 __all__ = ["simulate", "compare", "load_params", "Result", "UserError", "ParameterError",
            "DivergenceError", "ControllerError", "__version__"]

@@ -240,6 +240,27 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(p)
     p.set_defaults(func=_cmd_sweep)
 
+    from rnmujoco.view import KEYS
+    p = sub.add_parser(
+        "view", help="the closed loop live in MuJoCo's interactive viewer (needs a display)",
+        epilog="keys: " + "; ".join(f"{k} {v}" for k, v in KEYS.items()))
+    p.add_argument("--controller", default="tf-adrc", metavar="NAME",
+                   help=f"first controller: {', '.join(CONTROLLERS)} or a plug-in PATH.py:NAME "
+                        "(C cycles through the four built-ins; default %(default)s)")
+    p.add_argument("--load-kg", type=_finite("load", 0.0), default=None,
+                   help="clamp-head load in kg (default: the parameters' 500)")
+    p.add_argument("--case", choices=["arc", "arc-random-load"], default="arc",
+                   help="the round-trip arc, or the arc with a random clamp-head force "
+                        "(default %(default)s)")
+    p.add_argument("--seed", type=_int_range("seed", 0, 2 ** 32 - 1), default=0,
+                   help="seed of arc-random-load's force history (default %(default)s)")
+    p.add_argument("--seconds", type=_finite("seconds", 0.0, lo_open=True), default=None,
+                   help="close the viewer after this many seconds of wall time (default: when "
+                        "the window is closed)")
+    _add_overload(p)
+    _add_common(p)
+    p.set_defaults(func=_cmd_view)
+
     p = sub.add_parser("demo", help="render the arc-tracking demo video (MP4)")
     p.add_argument("--controller", default="tf-adrc", metavar="NAME",
                    help=f"controller of both cylinders: {', '.join(CONTROLLERS)} or a plug-in "
@@ -492,6 +513,28 @@ def _cmd_sweep(args) -> int:
         if r["status"] != "ok":
             print(f"  {r['run_id']}: {r['status']}: {_one_line(r['error'])[:160]}")
     return 3 if summary["failed"] else 0
+
+
+def _cmd_view(args) -> int:
+    from rnmujoco.control.controllers.plugins import BUILTIN_NAMES, resolve_controller
+    from rnmujoco.view import check_display, run_viewer
+    check_display()                        # before anything is built or compiled
+    first = resolve_controller(args.controller)
+    controllers = [first] + [resolve_controller(n) for n in BUILTIN_NAMES
+                             if n != first.label]
+    params = _load_params(args)
+    load = params.arm.clamp_head_load_kg if args.load_kg is None else args.load_kg
+    from rnmujoco.simulation.scenarios import check_arm_load
+    check_arm_load(params, load)
+    _note_first_compile()
+
+    def status(st):
+        print(f"t = {st['sim_t_s']:.2f} s, real-time factor {st['rtf']:.2f}, "
+              f"{st['controller']}, load {st['load_kg']:.0f} kg"
+              + (f", diverged: {st['error']}" if st.get("error") else ""), flush=True)
+    last = run_viewer(params, controllers, load, args.case, args.seed, args.seconds, status)
+    print(f"viewer closed at t = {last['sim_t_s']:.2f} s")
+    return 0
 
 
 def _file_part(label: str) -> str:

@@ -1,0 +1,56 @@
+"""Random search of a linear policy on rnmujoco/RoughneckArc-v0: the loop of a learned
+controller, nothing heavy (about half a minute).
+
+The policy is a per-cylinder PD law on the observation, u_i = kp_i e_i + kd_i de_i with
+e = r - y [m] and de = v_ref - v [m/s]; each candidate's gains are drawn log-uniformly around a
+hand-picked start, and the best return (the summed -|error| in mm) wins.
+
+    .venv/bin/python examples/random_search.py --candidates 8 --episodes 1
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import gymnasium as gym
+import numpy as np
+
+import rnmujoco  # noqa: F401  (registers rnmujoco/RoughneckArc-v0)
+
+
+def episode(env, gains, seed):
+    kp, kd = gains[:2], gains[2:]
+    obs, _ = env.reset(seed=seed)
+    total, done = 0.0, False
+    while not done:
+        e = obs[0:2] - obs[2:4]
+        de = obs[6:8] - obs[4:6]
+        obs, r, done, truncated, _ = env.step(np.clip(kp * e + kd * de, -333.3, 333.3))
+        total += r
+        done = done or truncated
+    return total
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--candidates", type=int, default=8)
+    ap.add_argument("--episodes", type=int, default=1)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    env = gym.make("rnmujoco/RoughneckArc-v0", frame_skip=10)   # a 10 ms policy period
+    rng = np.random.default_rng(args.seed)
+    start = np.array([1.5e4, 1.5e4, 50.0, 50.0])   # V/m, V/(m/s)
+    best, best_gains = -np.inf, start
+    for i in range(args.candidates):
+        gains = start * np.exp(rng.uniform(-1.0, 1.0, 4)) if i else start
+        ret = np.mean([episode(env, gains, s) for s in range(args.episodes)])
+        print(f"candidate {i}: kp {gains[0]:.3g} / {gains[1]:.3g} V/m, kd {gains[2]:.3g} / "
+              f"{gains[3]:.3g} V s/m: return {ret:,.0f} (mm per tick, summed)")
+        if ret > best:
+            best, best_gains = ret, gains
+    print(f"best: return {best:,.0f}, gains {np.array2string(best_gains, precision=3)}")
+    env.close()
+
+
+if __name__ == "__main__":
+    main()
