@@ -77,6 +77,17 @@ class _Session:
             self.restart_wanted = True
 
 
+def _wait_for_viewer_thread(timeout_s: float = 10.0) -> None:
+    """Join the viewer's render thread after its window closed: a daemon thread still
+    rendering while its MjModel/MjData are freed, or while the interpreter exits, crashes."""
+    import threading
+    for t in threading.enumerate():
+        target = getattr(t, "_target", None)
+        if t is not threading.current_thread() and target is not None and \
+                getattr(target, "__name__", "") == "_launch_internal":
+            t.join(timeout_s)
+
+
 def run_viewer(params, controllers: list, load_kg: float, case: str = "arc", seed: int = 0,
                max_wall_s: float | None = None, status=None) -> dict:
     """Open the viewer and run the loop at real time until the window is closed (or
@@ -174,6 +185,7 @@ def run_viewer(params, controllers: list, load_kg: float, case: str = "arc", see
                     status(last)
                     next_status += 1.0
                 time.sleep(0.005)
+        _wait_for_viewer_thread()   # its model and data must outlive its render thread
         if closed:
             return last
         session.restart_wanted = False
