@@ -94,6 +94,42 @@ def check_video_size(m: mujoco.MjModel, width: int, height: int, grid: bool) -> 
 TRACE_SPACING_M = 0.01
 
 
+def pose_for_drawing(m: mujoco.MjModel, d: mujoco.MjData) -> np.ndarray:
+    """Kinematics of ``d`` with the cylinders' visuals posed from the rods; returns the
+    clamp-head position (site O1) [m]."""
+    mujoco.mj_kinematics(m, d)
+    pose_cylinders(m, d)
+    mujoco.mj_kinematics(m, d)  # mocap bodies take their new pose in the kinematics pass
+    return d.site("O1").xpos.copy()
+
+
+def extend_trace(trace: list[np.ndarray], head: np.ndarray) -> None:
+    """Add the clamp-head position to its trace once it has moved 10 mm (6 px in the default
+    view), not every frame: the line count, and with it the software renderer's time, stays
+    small."""
+    if not trace or np.linalg.norm(head - trace[-1]) >= TRACE_SPACING_M:
+        trace.append(head)
+
+
+def draw_paths(scene: mujoco.MjvScene, plan: list[np.ndarray], trace: list[np.ndarray]) -> None:
+    """The planned arc (green) and the clamp-head trace (red, just in front of the arm's
+    plane) as line geoms appended to ``scene``: a line costs almost nothing to draw, where a
+    capsule per segment (hundreds by the end of the arc) tripled the software renderer's
+    frame time."""
+    offset = np.array([0.0, 0.02, 0.0])
+    for pts, rgba, width_px, shift in ((plan, PLAN_RGBA, 3.0, 0.0),
+                                       (trace, TRACE_RGBA, 4.0, 1.0)):
+        for a, b in zip(pts[:-1], pts[1:]):
+            if scene.ngeom >= scene.maxgeom:
+                return
+            g = scene.geoms[scene.ngeom]
+            mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_LINE, np.zeros(3), np.zeros(3),
+                                np.eye(3).ravel(), rgba)
+            mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_LINE, width_px, a - shift * offset,
+                                 b - shift * offset)
+            scene.ngeom += 1
+
+
 class ArmView:
     """Renders one arm simulation with the planned arc and the clamp-head trace."""
 
@@ -108,29 +144,9 @@ class ArmView:
         self.width, self.height = width, height
         self.quality = quality
 
-    def _connector(self, scene, a, b, rgba, width_px):
-        """A line segment a-b, ``width_px`` pixels wide: a line geom costs almost nothing to
-        draw, where a capsule per segment (hundreds by the end of the arc) tripled the frame
-        time of the software renderer."""
-        if scene.ngeom >= scene.maxgeom:
-            return
-        g = scene.geoms[scene.ngeom]
-        mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_LINE, np.zeros(3), np.zeros(3),
-                            np.eye(3).ravel(), rgba)
-        mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_LINE, width_px, a, b)
-        scene.ngeom += 1
-
     def frame(self, d: mujoco.MjData) -> np.ndarray:
         """Render ``d`` as it is, adding its clamp-head position to the trace."""
-        m = self.m
-        mujoco.mj_kinematics(m, d)
-        pose_cylinders(m, d)
-        mujoco.mj_kinematics(m, d)  # mocap bodies take their new pose in the kinematics pass
-        head = d.site("O1").xpos.copy()
-        # a trace point per 10 mm of clamp-head travel (6 px in the default view), not per
-        # frame: the line count, and with it the software renderer's time, stays small
-        if not self.trace or np.linalg.norm(head - self.trace[-1]) >= TRACE_SPACING_M:
-            self.trace.append(head)
+        extend_trace(self.trace, pose_for_drawing(self.m, d))
         return self._draw(d, self.trace)
 
     def frame_at(self, d: mujoco.MjData, qpos: np.ndarray, trace: list[np.ndarray]):
@@ -138,9 +154,7 @@ class ArmView:
         order, in worker processes)."""
         d.qpos[:] = qpos
         m = self.m
-        mujoco.mj_kinematics(m, d)
-        pose_cylinders(m, d)
-        mujoco.mj_kinematics(m, d)
+        pose_for_drawing(m, d)
         mujoco.mj_comPos(m, d)
         mujoco.mj_camlight(m, d)    # cameras and lights (a fresh MjData has them at the origin)
         return self._draw(d, trace)
@@ -151,10 +165,7 @@ class ArmView:
         if self.quality == "fast":      # no shadows or reflections: about half the time
             scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
             scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
-        for a, b in zip(self.plan[:-1], self.plan[1:]):
-            self._connector(scene, a, b, PLAN_RGBA, 3.0)
-        for a, b in zip(trace[:-1], trace[1:]):
-            self._connector(scene, a - [0, 0.02, 0], b - [0, 0.02, 0], TRACE_RGBA, 4.0)
+        draw_paths(scene, self.plan, trace)
         return self.renderer.render()
 
     def close(self) -> None:
@@ -240,12 +251,7 @@ def _simulate_frames(loops, labels, load_kg, n_frames, fps, diverged):
                 except DivergenceError as exc:
                     diverged[ctrl] = str(exc)
             d.qpos[:] = lp.plant.d.qpos
-            mujoco.mj_kinematics(lp.plant.m, d)
-            pose_cylinders(lp.plant.m, d)
-            mujoco.mj_kinematics(lp.plant.m, d)
-            head = d.site("O1").xpos.copy()
-            if not panel.trace or np.linalg.norm(head - panel.trace[-1]) >= TRACE_SPACING_M:
-                panel.trace.append(head)
+            extend_trace(panel.trace, pose_for_drawing(lp.plant.m, d))
             lines = _lines(ctrl, load_kg, min(t_frame, lp.k * lp.tc), lp)
             if ctrl in diverged:
                 lines.append("DIVERGED: " + diverged[ctrl][:60])

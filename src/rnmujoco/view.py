@@ -98,8 +98,7 @@ def run_viewer(params, controllers: list, load_kg: float, case: str = "arc", see
     import mujoco.viewer
 
     from rnmujoco.errors import DivergenceError
-    from rnmujoco.physics.model import pose_cylinders
-    from rnmujoco.render import PLAN_RGBA, TRACE_RGBA, TRACE_SPACING_M
+    from rnmujoco.render import draw_paths, extend_trace, pose_for_drawing
 
     session = _Session(params, controllers, 0, load_kg, case, seed)
     started = time.perf_counter()
@@ -141,25 +140,9 @@ def run_viewer(params, controllers: list, load_kg: float, case: str = "arc", see
                             session.error = str(exc)
                 m, d = lp.plant.m, lp.plant.d
                 with handle.lock():
-                    pose_cylinders(m, d)
-                    mujoco.mj_kinematics(m, d)
-                    head = d.site("O1").xpos.copy()
-                    if not session.trace or np.linalg.norm(head - session.trace[-1]) >= \
-                            TRACE_SPACING_M:
-                        session.trace.append(head)
-                    scn = handle.user_scn
-                    scn.ngeom = 0
-                    for pts, rgba, width in ((plan, PLAN_RGBA, 3.0),
-                                             (session.trace, TRACE_RGBA, 4.0)):
-                        for a, b in zip(pts[:-1], pts[1:]):
-                            if scn.ngeom >= scn.maxgeom:
-                                break
-                            g = scn.geoms[scn.ngeom]
-                            mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_LINE, np.zeros(3),
-                                                np.zeros(3), np.eye(3).ravel(), rgba)
-                            mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_LINE, width,
-                                                 a - [0, 0.02, 0], b - [0, 0.02, 0])
-                            scn.ngeom += 1
+                    extend_trace(session.trace, pose_for_drawing(m, d))
+                    handle.user_scn.ngeom = 0
+                    draw_paths(handle.user_scn, plan, session.trace)
                     sim_t = lp.k * lp.tc
                     rtf = sim_t / wall if wall > 0 and not session.paused else 0.0
                     k = max(0, lp.k - 1)

@@ -194,8 +194,9 @@ class ClosedLoop:
         t = k * self.tc
         for i, ctl in self.external.items():
             c = self.cyls[i]
-            y = float(measure(self.sensing, k, i,
-                              float(pos[self.plant.pidx[i]] - self.plant.poff[i])))
+            y = float(pos[self.plant.pidx[i]] - self.plant.poff[i])
+            if self.sensing.on:     # (measure returns y itself when off: skip the dispatch)
+                y = float(measure(self.sensing, k, i, y))
             u = self._call_external(ctl, c, t, float(self.ref[k, i]), y, self.tc)
             try:
                 u = float(u)
