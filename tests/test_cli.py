@@ -85,3 +85,22 @@ def test_a_plan_too_large_to_write_is_refused_before_any_work(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert "--rate 5.68645e+09 Hz over 10 s gives 5.69e+10 samples; allowed: at most" in err
     assert not (tmp_path / "p").exists()
+
+
+def test_compile_caches_every_kernel_group(capsys):
+    """``rnmujoco compile``: every group's kernels end up in numba's cache folder (compiled
+    now, or loaded if an earlier run compiled them), and it says where."""
+    from pathlib import Path
+
+    import numba
+
+    from rnmujoco.cli import main
+    from rnmujoco.simulation.warmup import KERNEL_GROUPS
+    assert main(["compile"]) == 0
+    out = capsys.readouterr()
+    assert f"{len(KERNEL_GROUPS)} kernel groups" in out.out and numba.config.CACHE_DIR in out.out
+    assert all(f"  {name}: " in out.err for name in KERNEL_GROUPS)
+    cache = Path(numba.config.CACHE_DIR)
+    for kernel in ("core.run_ticks", "core.batch_control_tick", "core.fill_signal_rows",
+                   "outputs._g9_cells", "loop_response._replay"):
+        assert list(cache.rglob(f"{kernel}-*.nbi")), kernel

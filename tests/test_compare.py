@@ -49,6 +49,10 @@ def test_compare_all_writes_every_file(compare_all):
     report = (out / "report.md").read_text()
     assert "## Metric definitions" in report and "Table 4 layout" in report
     assert report.count("on our plant —") == 5   # one verdict per paper claim
+    # the arc ran, so the report has each controller's margins at the middle pose, both loops
+    section = report.split("## Stability margins")[1].split("\n## ")[0]
+    for c in CONTROLLERS:
+        assert len(re.findall(rf"^\| {re.escape(c)} \| (AC|DE) \|", section, re.M)) == 2, c
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["version"] and manifest["params_sha256"] and manifest["seed"] == 0
 

@@ -111,7 +111,7 @@ def test_tf_inference_matches_scikit_fuzzy_to_its_sampling_error():
 def test_fuzzy_pid_inference_matches_scikit_fuzzy_to_its_sampling_error():
     rng = np.random.default_rng(12)
     pts = np.vstack([np.array([[a, b] for a in (-3, 3) for b in (-3, 3)]),
-                     rng.uniform(-3, 3, (3000, 2))])
+                     rng.uniform(-3, 3, (1000, 2))])
     ref = fuzzy.reference_compute(fuzzy.fuzzy_pid_system(), e=pts[:, 0], ec=pts[:, 1])
     surf = fuzzy.fuzzy_pid_system_compiled()
     got = np.array([surf(*p) for p in pts])

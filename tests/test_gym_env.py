@@ -77,7 +77,7 @@ def test_driven_by_the_built_in_pid_it_reproduces_compare(tmp_path, params):
     the episode ends truncated (the time limit), and its return is minus the IAE."""
     out = tmp_path / "cmp"
     assert main(["compare", "--case", "arc", "--controllers", "pid", "--no-plots",
-                 "--out", str(out)]) == 0
+                 "--no-margins", "--out", str(out)]) == 0
     ref = json.loads((out / "metrics.json").read_text())
     env = RoughneckArcEnv()
     total, info = _drive_with_pid(env, params)

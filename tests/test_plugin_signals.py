@@ -216,7 +216,7 @@ def test_the_pressure_feedback_example_tracks_and_its_pressure_feedback_damps(pa
 def test_the_two_examples_run_in_compare_with_their_provenance(tmp_path, capsys):
     out = tmp_path / "cmp"
     assert main(["compare", "--case", "arc,square", "--controllers", f"pid,{PF},{CC}",
-                 "--no-plots", "--out", str(out)]) == 0
+                 "--no-plots", "--no-margins", "--out", str(out)]) == 0
     records = json.loads((out / "metrics.json").read_text())
     assert {r["controller"] for r in records} == {"pid", "pressure-feedback", "cross-coupled"}
     assert all(r["complete"] for r in records)

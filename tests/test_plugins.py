@@ -201,7 +201,7 @@ def test_plugin_parameters_are_checked_against_its_declared_keys(tmp_path):
 def test_compare_with_all_and_the_example_gives_five_rows(tmp_path):
     out = tmp_path / "five"
     assert main(["compare", "--case", "arc", "--controllers", f"all,{SLIDING}", "--no-plots",
-                 "--out", str(out)]) == 0
+                 "--no-margins", "--out", str(out)]) == 0
     records = json.loads((out / "metrics.json").read_text())
     assert [r["controller"] for r in records][::2] == ["pid", "fuzzy-pid", "adrc", "tf-adrc",
                                                        "sliding-mode"]

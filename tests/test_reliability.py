@@ -5,6 +5,7 @@ import io
 import json
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -166,17 +167,28 @@ def _wait_for(condition, proc, timeout_s=120.0):
 
 # the early points time a signal against the run (serial: alone on the machine); at "metrics"
 # either outcome is allowed, and "never" sends none
+@pytest.fixture(scope="module")
+def square_folder(tmp_path_factory):
+    """A complete compare folder with plots (the "previous run"), made once per process."""
+    out = tmp_path_factory.mktemp("square") / "o"
+    assert subprocess.run([sys.executable, "-m", "rnmujoco.cli", "compare", "--controllers",
+                           "pid", "--case", "square", "--out", str(out)],
+                          capture_output=True).returncode == 0
+    return out
+
+
 @pytest.mark.parametrize("point", [pytest.param("started", marks=pytest.mark.serial),
                                    pytest.param("timeseries", marks=pytest.mark.serial),
                                    "metrics", "never"])
-def test_interrupted_compare_leaves_the_old_complete_folder_or_the_new_one(tmp_path, point):
+def test_interrupted_compare_leaves_the_old_complete_folder_or_the_new_one(tmp_path, point,
+                                                                          square_folder):
     """SIGINT at several points of a compare into an existing output folder: afterwards the
     folder holds either the previous run's complete set (plots and all) or the new complete
     set, never a mix, its manifest matches every file, and no partial folder is left."""
     out = tmp_path / "o"
     base = [sys.executable, "-m", "rnmujoco.cli", "compare", "--controllers", "pid",
             "--out", str(out)]
-    assert subprocess.run(base + ["--case", "square"], capture_output=True).returncode == 0
+    shutil.copytree(square_folder, out)
     old = _folder(out)
     assert any(k.endswith(".png") for k in old)
     # the second run: other cases, no plots, so the new set differs from the old in its files

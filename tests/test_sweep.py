@@ -308,7 +308,13 @@ def test_an_interrupted_63_run_sweep_keeps_its_finished_runs(params, tmp_path):
 
 def test_a_sweep_with_real_sensing_is_batched_and_matches_its_serial_runs(params,
                                                                          monkeypatch):
+    """On the runs' first 4 s (the whole arc, batched and not: the test above; the sensing
+    draws its noise tick by tick, so a mismatch shows from the first ticks)."""
     from rnmujoco.simulation import batch as B
+    from rnmujoco.simulation.scenarios import first_seconds
+    full = S._scenarios
+    monkeypatch.setattr(S, "_scenarios", lambda spec, p: {
+        k: first_seconds(sc, 4.0) for k, sc in full(spec, p).items()})
     noisy = params.replace("sensing", noise_rms_um=5.0, resolution_um=1.0, delay_periods=1)
     specs = S.sweep_specs("arc-random-load", ["pid"], [500.0], [40.0], 2, False)
     batches = []

@@ -295,6 +295,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(p)
     p.set_defaults(func=_cmd_sweep)
 
+    p = sub.add_parser("compile", help="compile and cache every simulation kernel now (numba), "
+                                       "so that later runs start at once")
+    p.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    p.set_defaults(func=_cmd_compile)
+
     from rnmujoco.view import KEYS
     p = sub.add_parser(
         "view", help="the closed loop live in MuJoCo's interactive viewer (needs a display)",
@@ -544,6 +549,9 @@ def _cmd_margins(args) -> int:
     for kg in loads:
         check_arm_load(params, kg)
     _note_first_compile()
+    from rnmujoco._preload import preload
+    # the margins (python-control) and the plots (matplotlib) load while the loops simulate
+    preload("control", *(() if args.no_plots else ("matplotlib.pyplot",)))
     bar = _progress_bar(len(controllers) * len(poses) * len(loads), "margins")
     log = []
 
@@ -571,6 +579,17 @@ def _cmd_margins(args) -> int:
     for line in log:
         print(f"  {_one_line(line)[:200]}")
     return 3 if any(r["status"] == "diverged" for r in recs) else 0
+
+def _cmd_compile(args) -> int:
+    import numba
+
+    from rnmujoco.simulation.warmup import KERNEL_GROUPS, compile_kernels
+    t0 = time.perf_counter()
+    groups = compile_kernels(progress=lambda name, s: sys.stderr.write(f"  {name}: {s:.1f} s\n"))
+    print(f"{len(groups)} kernel groups ({', '.join(KERNEL_GROUPS)}) compiled or loaded in "
+          f"{time.perf_counter() - t0:.1f} s; cache {numba.config.CACHE_DIR}")
+    return 0
+
 
 def _cmd_calibrate(args) -> int:
     from rnmujoco.experiments.calibration import run_calibration

@@ -52,7 +52,8 @@ def bode_figure(controller: str, responses: dict):
         for ax in (mag_ax, ph_ax):
             ax.grid(alpha=0.3, which="both")
         mag_ax.legend(fontsize=7, loc="lower left")
-    fig.tight_layout()
+    # fixed margins: tight_layout measures every text first and costs a second per figure
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.08, top=0.95, wspace=0.22, hspace=0.08)
     return fig
 
 
@@ -82,5 +83,5 @@ def nyquist_figure(controller: str, responses: dict, radius: float = 3.0):
         ax.set_ylabel("Im L")
         ax.set_title(f"{controller}: loop {c} (0.1–100 Hz), circles 1/Ms about −1")
         ax.legend(fontsize=7, loc="upper right")
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.09, top=0.94, wspace=0.2)
     return fig

@@ -312,19 +312,20 @@ def _draw_inherited(i: int) -> list:
     return draw_job(jobs[i], out, params, seed, fmt)
 
 
-def comparison_figures(runs, records, out, params=None, seed=None, fmt: str = "png",
-                       processes: int = 1) -> list:
-    """All comparison plots into ``out`` (``records``: the metric records of ``runs``), as
-    ``fmt`` (png, svg or pdf); returns the paths written, in a fixed order. ``processes`` > 1
-    draws the figures in that many forked processes at once (where the platform forks; they
-    inherit the runs instead of receiving a copy), the same files as one by one."""
+def draw_jobs(jobs, out, params=None, seed=None, fmt: str = "png", processes: int = 1) -> list:
+    """Draw ``jobs`` ((figure function, its arguments, the file stems of what it returns))
+    into ``out`` as ``fmt``; the paths written, in the jobs' order. ``processes`` > 1 draws
+    them in that many forked processes at once (where the platform forks; they inherit the
+    data instead of receiving a copy), the same files as one by one."""
     import multiprocessing
     global _JOBS
-    jobs = comparison_figure_jobs(runs, records)
     processes = min(processes, len(jobs))
     if processes <= 1 or "fork" not in multiprocessing.get_all_start_methods():
         return [p for job in jobs for p in draw_job(job, out, params, seed, fmt)]
     from concurrent.futures import ProcessPoolExecutor
+
+    from rnmujoco._preload import wait_preloaded
+    wait_preloaded()            # no import half done in another thread when this one forks
     _JOBS = (jobs, out, params, seed, fmt)
     try:
         with ProcessPoolExecutor(processes,
@@ -333,6 +334,14 @@ def comparison_figures(runs, records, out, params=None, seed=None, fmt: str = "p
     finally:
         _JOBS = ()
     return [Path(p) for paths in drawn for p in paths]
+
+
+def comparison_figures(runs, records, out, params=None, seed=None, fmt: str = "png",
+                       processes: int = 1) -> list:
+    """All comparison plots into ``out`` (``records``: the metric records of ``runs``), as
+    ``fmt`` (png, svg or pdf); returns the paths written, in a fixed order (``processes``:
+    :func:`draw_jobs`)."""
+    return draw_jobs(comparison_figure_jobs(runs, records), out, params, seed, fmt, processes)
 
 
 # ------------------------------------------------------------------ sweeps

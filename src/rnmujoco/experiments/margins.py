@@ -18,7 +18,7 @@ from rnmujoco.analysis.loop_response import DEFAULT_RMS_V, measure_loop
 from rnmujoco.analysis.margin_report import margins_section
 from rnmujoco.control.controllers.plugins import resolve_controller
 from rnmujoco.errors import DivergenceError, UserError
-from rnmujoco.outputs import save_figure, write_csv, write_json, write_manifest, write_text
+from rnmujoco.outputs import write_csv, write_json, write_manifest, write_text
 from rnmujoco.params import Params
 
 __all__ = ["MARGIN_COLUMNS", "parse_poses", "parse_loads", "plant_label", "margin_records",
@@ -159,14 +159,16 @@ def run_margins(params: Params, controllers, poses, loads, out: Path, seed: int 
                                                  for r in records] for k in MARGIN_COLUMNS})]
     plot_names = []
     if make_plots:
+        import os
+
         from rnmujoco.analysis.loop_plots import bode_figure, nyquist_figure
-        for label, per_cyl in responses.items():
-            if not any(per_cyl.values()):
-                continue
-            for kind, fn in (("bode", bode_figure), ("nyquist", nyquist_figure)):
-                path = out / f"{kind}-{_file_label(label)}.{plot_format}"
-                files.append(save_figure(fn(label, per_cyl), path, params=params, seed=seed))
-                plot_names.append(path.name)
+        from rnmujoco.analysis.plots import draw_jobs
+        jobs = [(fn, (label, per_cyl), (f"{kind}-{_file_label(label)}",))
+                for label, per_cyl in responses.items() if any(per_cyl.values())
+                for kind, fn in (("bode", bode_figure), ("nyquist", nyquist_figure))]
+        drawn = draw_jobs(jobs, out, params, seed, plot_format, processes=os.cpu_count() or 1)
+        files += drawn
+        plot_names += [p.name for p in drawn]
     lines = ["# rnmujoco stability margins", "",
              f"Plant: {plant_label(params)}; poses {', '.join(pose_label(p) for p in poses)} of "
              f"the planned arc; loads {', '.join(f'{x:g}' for x in loads)} kg; multisine seed "
