@@ -7,7 +7,7 @@ rod position differenced over the policy period (no transducer measures the velo
 candidate's gains are drawn log-uniformly around a hand-picked start, and the best return
 (minus the IAE of both cylinders, mm s) wins.
 
-    .venv/bin/python examples/random_search.py --candidates 8 --episodes 1
+    .venv/bin/python examples/random_search.py --candidates 8 --episodes 1 [--max-time-s S]
 """
 
 from __future__ import annotations
@@ -44,8 +44,11 @@ def main() -> None:
     ap.add_argument("--candidates", type=int, default=8)
     ap.add_argument("--episodes", type=int, default=1)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--max-time-s", type=float, default=None,
+                    help="end each episode after this much simulated time (default: the arc)")
     args = ap.parse_args()
-    env = gym.make("rnmujoco/RoughneckArc-v0", frame_skip=10)   # a 10 ms policy period
+    env = gym.make("rnmujoco/RoughneckArc-v0", frame_skip=10,   # a 10 ms policy period
+                   max_time_s=args.max_time_s)
     rng = np.random.default_rng(args.seed)
     start = np.array([1.5e4, 1.5e4, 50.0, 50.0])   # V/m, V/(m/s)
     best, best_gains = -np.inf, start

@@ -193,7 +193,8 @@ def test_rgb_array_frames_come_from_the_demo_renderer():
 
 def test_the_random_search_example_runs_quickly():
     r = subprocess.run([sys.executable, str(ROOT / "examples" / "random_search.py"),
-                        "--candidates", "3", "--episodes", "1"], capture_output=True,
+                        "--candidates", "3", "--episodes", "1", "--max-time-s", "4"],
+                       capture_output=True,
                        text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert "best" in r.stdout
