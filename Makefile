@@ -19,9 +19,10 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/rnmujoco demo
 
-# the suite on both cores (pytest-xdist), then the Ctrl-C tests alone (they time a signal)
+# the suite on both cores (pytest-xdist; tests sharing a costly module fixture in one worker:
+# tests/conftest.py), then the Ctrl-C tests alone (they time a signal)
 test: $(STAMP)
-	$(PY) -m pytest -n 2 -m "not serial"
+	$(PY) -m pytest -n 2 --dist loadgroup -m "not serial"
 	$(PY) -m pytest -m serial
 
 bench: $(STAMP)

@@ -57,3 +57,18 @@ def short_training():
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(tuning, "run_scenarios", short)
         yield
+
+
+#: module-scoped fixtures that cost seconds to build (a compare, a video, a tuning run, ...)
+SHARED_MODULE_FIXTURES = {"compare_all", "video", "local", "results", "serial_restarts",
+                          "arc_runs", "record", "floor", "bench_pid", "held", "square_folder",
+                          "plan", "arm"}
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under pytest-xdist (make test: --dist loadgroup), the tests of a module that share one
+    of its costly module fixtures run in one worker, so the fixture is built once, not once
+    per worker that happens to get one of them."""
+    for item in items:
+        if SHARED_MODULE_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.xdist_group(item.module.__name__))
