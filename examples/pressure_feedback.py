@@ -84,9 +84,16 @@ class PressureFeedbackLaw:
         return max(-self.u_max, min(self.u_max, u_rest + self.i))
 
 
-#: physics-based defaults (see the module doc) and the tuner's bounds
+#: physics-based starting values (see the module doc) and the tuner's bounds
 DEFAULTS = {"loop_gain_1_s": 7.0, "integral_time_s": 0.13, "kff": 1.0, "added_damping": 0.3,
             "hp_corner_rad_s": 8.0, "mode_rad_s": 33.0}
+#: the values in use, tuned with the built-ins' effort and plant set: rnmujoco tune --controller
+#: examples/pressure_feedback.py:PressureFeedback --case arc-robust --budget 120 --restarts 3
+#: --seed 0 (mean J 167.2 -> 38.8; per restart 39.18, 38.85, 38.94). kff > 1: under load the
+#: valve's pressure drop, and with it the flow per volt, is below the zero-load Kv
+TUNED = {"loop_gain_1_s": 14.967181803306016, "integral_time_s": 0.22726934641458954,
+         "kff": 1.2623241105528618, "added_damping": 1.0111512755228989,
+         "hp_corner_rad_s": 1.3156895063090104}
 SEARCH_SPACE = {"loop_gain_1_s": (1.0, 60.0, "log"), "integral_time_s": (0.01, 3.0, "log"),
                 "kff": (0.0, 1.5, "linear"), "added_damping": (0.0, 2.0, "linear"),
                 "hp_corner_rad_s": (1.0, 30.0, "log")}
@@ -98,7 +105,7 @@ class PressureFeedback:
     name = "pressure-feedback"
     signals = True                   # __call__(sig: rnmujoco.control.signals.TickSignals)
     output_limit_V = 333.333
-    parameters = dict(DEFAULTS)      # [plugins.pressure-feedback]
+    parameters = {**DEFAULTS, **TUNED}   # [plugins.pressure-feedback] overrides any
     search_space = dict(SEARCH_SPACE)
 
     def __init__(self, cylinder: str, params):

@@ -226,7 +226,8 @@ def test_the_two_examples_run_in_compare_with_their_provenance(tmp_path, capsys)
         "controller_provenance"]}
     assert prov["cross-coupled"]["cylinders"] == "both" and prov["pressure-feedback"]["signals"]
     assert "pressure_feedback.py" in prov["cross-coupled"]["helper_files_sha256"]
-    assert prov["pressure-feedback"]["parameters"]["kff"] == 1.0
+    from rnmujoco.control.controllers.plugins import load_plugin
+    assert prov["pressure-feedback"]["parameters"] == load_plugin(PF).parameters   # the tuned
 
 
 def test_the_two_examples_run_in_a_sweep(params, tmp_path):
