@@ -26,7 +26,12 @@ class LADRC:
     output_limit_V = 333.333
     # the built-in's physics-based starting values (w_lim = 32.7 rad/s: w_o = w_lim / 5,
     # w_c = w_o / 3, b0 = Kf Ka Ksv / A1)
-    parameters = {"omega_c_rad_s": 2.18, "omega_o_rad_s": 6.55, "b0_scale": 1.0}
+    start = {"omega_c_rad_s": 2.18, "omega_o_rad_s": 6.55, "b0_scale": 1.0}
+    # in use: tuned from them with the built-ins' effort and plant set (rnmujoco tune
+    # --controller examples/ladrc.py:LADRC --case arc-robust --budget 120 --restarts 3 --seed 0:
+    # mean J 52.27 -> 49.14; per restart 50.96, 49.49, 49.14)
+    parameters = {"omega_c_rad_s": 7.305312186031908, "omega_o_rad_s": 5.5916144904804135,
+                  "b0_scale": 1.0708526328885395}
     search_space = {"omega_c_rad_s": (0.327, 10.9, "log"), "omega_o_rad_s": (0.65, 32.7, "log"),
                     "b0_scale": (0.5, 2.0, "log")}
 

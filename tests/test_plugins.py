@@ -302,3 +302,19 @@ def test_the_api_compare_refuses_duplicate_labels():
         rnmujoco.compare("square", ["pid", "pid"])
     with pytest.raises(rnmujoco.UserError, match="'sliding-mode' appears twice"):
         rnmujoco.compare("square", [SLIDING, SLIDING])
+
+
+def test_the_ladrc_example_tracks_the_arc_with_its_tuned_values_inside_its_space():
+    """examples/ladrc.py (the second, independent first-order ADRC design): its tuned values
+    lie inside its declared search space, and on the arc at 500 kg it tracks within the
+    built-ins' range (docs/results.md) and does not ring."""
+    from rnmujoco.control.controllers.plugins import load_plugin
+    spec = f"{Path(__file__).resolve().parents[1] / 'examples' / 'ladrc.py'}:LADRC"
+    cls = load_plugin(spec)
+    for k, (lo, hi, _scale) in cls.search_space.items():
+        assert lo < cls.parameters[k] < hi, k
+        assert lo < cls.start[k] < hi, k
+    res = rnmujoco.simulate("arc", spec, load_kg=500.0)
+    m = res.metrics.set_index("cylinder")
+    assert res.complete
+    assert (m["rms_error_mm"] < 0.5).all() and (m["osc_vel_rms_mm_s"] < 2.0).all(), m
