@@ -59,10 +59,16 @@ def arc_table(records, margins=None) -> str:
                f"{_f(r['DE']['slow_error_rms_mm'], '.3f')} | {_f(r['DE']['u_sat_pct'])} |")
         if margins is not None:
             m = [x for x in margins if x["controller"] == c and x["pose"] == "middle"]
-            gm = min((x["gm_db"] for x in m if x["gm_db"] is not None), default=None)
+            bad = sorted({x["status"] for x in m} - {"ok"})
+            if bad:         # no margins of a loop that oscillates by itself (or diverged)
+                rows.append(row + f" {', '.join(bad)} † | — | — |")
+                continue
+            gm = min((x["gm_db"] for x in m if x["gm_db"] is not None),
+                     default=math.inf if m else None)
             pm = min((x["pm_deg"] for x in m if x["pm_deg"] is not None), default=None)
             ms = max((x["ms"] for x in m if x["ms"] is not None), default=None)
-            row += f" {_f(gm, '.1f')} | {_f(pm, '.0f')} | {_f(ms, '.2f')} |"
+            gm_cell = "∞" if gm == math.inf else _f(gm, ".1f")
+            row += f" {gm_cell} | {_f(pm, '.0f')} | {_f(ms, '.2f')} |"
         rows.append(row)
     return "\n".join(rows)
 
@@ -136,8 +142,8 @@ def margins_table(records) -> str:
                 if any(r["status"] != "ok" for r in m):
                     cells.append(", ".join(sorted({r["status"] for r in m})) + " †")
                     continue
-                gm = min(r["gm_db"] for r in m) if all(r["gm_db"] is not None for r in m) \
-                    else math.inf
+                # the worst finite GM (None: no phase crossover in the band, infinite)
+                gm = min((r["gm_db"] for r in m if r["gm_db"] is not None), default=math.inf)
                 cells.append(f"{_f(gm, '.1f') if math.isfinite(gm) else '∞'} / "
                              f"{min(r['pm_deg'] for r in m):.0f} / "
                              f"{max(r['ms'] for r in m):.2f}")
@@ -158,10 +164,13 @@ def _margin_rows(path: Path):
 def main(out: Path) -> None:
     margins = _margin_rows(out / "margins" / "margins.json") \
         if (out / "margins" / "margins.json").exists() else None
+    plugin_margins = _margin_rows(out / "margins-plugins" / "margins.json") \
+        if (out / "margins-plugins" / "margins.json").exists() else []
     sections = [
         ("Default plant, arc at 500 kg (compare-all)", lambda: arc_table(
             json.loads((out / "compare-all" / "metrics.json").read_text()),
-            [m for m in margins if m["load_kg"] == 500.0] if margins else None)),
+            [m for m in margins + plugin_margins if m["load_kg"] == 500.0]
+            if margins else None)),
         ("Default plant, bench cases (compare-all)", lambda: bench_table(
             json.loads((out / "compare-all" / "metrics.json").read_text()))),
         ("Published forms, arc (compare-published)", lambda: arc_table(

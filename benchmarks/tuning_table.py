@@ -30,10 +30,11 @@ def row(path: Path) -> str:
     text = path.read_text()
     doc = tomllib.loads(text)
     case = re.search(r"--case (\S+)", text).group(1)
-    if "plugins" in doc:            # a plug-in example: its own search space, no b0 / Kv
+    if "plugins" in doc:            # a plug-in example: its own search space (b0 if it has one)
         spec = re.search(r"rnmujoco tune --controller (\S+) --case", text).group(1)
         label = next(iter(doc["plugins"]))
-        return _row(text, label, spec, case, doc["plugins"][label], None)
+        return _row(text, label, spec, case, doc["plugins"][label],
+                    nominal_velocity_gain_per_V(rnmujoco.load_params().hydraulics))
     controller = next(iter(doc["controllers"]))
     return _row(text, controller, controller, case, doc["controllers"][controller],
                 nominal_velocity_gain_per_V(rnmujoco.load_params().hydraulics))
