@@ -20,11 +20,14 @@ import math
 class SlidingMode:
     name = "sliding-mode"
     output_limit_V = 333.333
-    # defaults of the [plugins.sliding-mode] table of a parameters file: tuned like the four
-    # built-ins (rnmujoco tune --controller examples/sliding_mode.py:SlidingMode --case arc-loads
-    # --budget 300 --seed 0: J 90,235 -> 600.3 from lam 20, kp 4, ks 20, phi 2)
-    parameters = {"lam_1_s": 166.2544396062855, "kp_V_per_V": 0.48788078805184293,
-                  "ks_V": 2.546828985801434, "phi_V": 0.7830313762994348,
+    # defaults of the [plugins.sliding-mode] table of a parameters file: tuned with the four
+    # built-ins' effort and plant set (rnmujoco tune --controller examples/sliding_mode.py:
+    # SlidingMode --case arc-robust --budget 120 --restarts 3 --seed 0: mean J 29,292 -> 706.6,
+    # restarts 746.5 / 714.8 / 706.6), from the previous round's arc-loads tuning (lam 166.3,
+    # kp 0.488, ks 2.55, phi 0.783; itself from lam 20, kp 4, ks 20, phi 2). It feeds no
+    # reference velocity forward, so it lags where the engineered controllers do not
+    parameters = {"lam_1_s": 145.14994293943857, "kp_V_per_V": 0.210158962096139,
+                  "ks_V": 0.6293968137676624, "phi_V": 0.43437418138481915,
                   "rate_filter_s": 0.005}
     # for `rnmujoco tune`: (low, high, scale)
     search_space = {"lam_1_s": (1.0, 200.0, "log"), "kp_V_per_V": (0.1, 100.0, "log"),
