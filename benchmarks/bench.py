@@ -216,22 +216,26 @@ def main() -> None:
 
 def margins_cost(params) -> None:
     """`rnmujoco margins` for one controller at one pose and load (the whole command: start-up,
-    imports, 70 s simulated, margins, Bode and Nyquist plots), beside its measurement alone."""
+    imports, 70 s simulated, margins, Bode and Nyquist plots), without its plots, and its
+    measurement alone."""
     from rnmujoco.analysis.loop_response import measure_loop
+    walls = {}
     with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "rnmujoco.cli", "margins", "--controllers",
-                        "tf-adrc", "--poses", "middle", "--load-kg", "500", "--out",
-                        f"{tmp}/m"], check=True, capture_output=True)
-        wall = time.perf_counter() - t0
+        for label, extra in (("with plots", []), ("--no-plots", ["--no-plots"])):
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "rnmujoco.cli", "margins", "--controllers",
+                            "tf-adrc", "--poses", "middle", "--load-kg", "500", "--out",
+                            f"{tmp}/m", *extra], check=True, capture_output=True)
+            walls[label] = time.perf_counter() - t0
     measure_loop("tf-adrc", "middle", 500.0, params)          # warm: imports, kernels
     t0 = time.perf_counter()
     measure_loop("tf-adrc", "middle", 500.0, params)
     meas = time.perf_counter() - t0
-    print(f"rnmujoco margins --controllers tf-adrc --poses middle --load-kg 500: {wall:.1f} s "
-          f"wall (goal <= 10 s); its measurement alone (70 s simulated, both loops) "
-          f"{meas:.1f} s, the rest: start-up, imports (python-control brings scipy.signal), "
-          "plots")
+    print(f"rnmujoco margins --controllers tf-adrc --poses middle --load-kg 500: "
+          f"{walls['with plots']:.1f} s wall (goal <= 10 s), {walls['--no-plots']:.1f} s with "
+          f"--no-plots; its measurement alone (70 s simulated, both loops, margins) {meas:.1f} s; "
+          "the rest: start-up, kernel cache loads, the report (python-control and matplotlib "
+          "load in a thread during the measurement, the two plots draw in two processes)")
 
 
 def import_costs() -> None:
