@@ -95,7 +95,7 @@ def test_compile_caches_every_kernel_group(capsys):
     import numba
 
     from rnmujoco.cli import main
-    from rnmujoco.simulation.warmup import KERNEL_GROUPS
+    from rnmujoco.experiments.warmup import KERNEL_GROUPS
     assert main(["compile"]) == 0
     out = capsys.readouterr()
     assert f"{len(KERNEL_GROUPS)} kernel groups" in out.out and numba.config.CACHE_DIR in out.out

@@ -583,7 +583,7 @@ def _cmd_margins(args) -> int:
 def _cmd_compile(args) -> int:
     import numba
 
-    from rnmujoco.simulation.warmup import KERNEL_GROUPS, compile_kernels
+    from rnmujoco.experiments.warmup import KERNEL_GROUPS, compile_kernels
     t0 = time.perf_counter()
     groups = compile_kernels(progress=lambda name, s: sys.stderr.write(f"  {name}: {s:.1f} s\n"))
     print(f"{len(groups)} kernel groups ({', '.join(KERNEL_GROUPS)}) compiled or loaded in "
