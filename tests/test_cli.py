@@ -104,3 +104,32 @@ def test_compile_caches_every_kernel_group(capsys):
     for kernel in ("core.run_ticks", "core.batch_control_tick", "core.fill_signal_rows",
                    "outputs._g9_cells", "loop_response._replay"):
         assert list(cache.rglob(f"{kernel}-*.nbi")), kernel
+
+
+def test_bad_input_on_an_empty_kernel_cache_is_still_one_line(tmp_path):
+    """A fresh install (no compiled kernels cached): a bad sweep option is refused in one line,
+    without the "compiling" note, which comes only when a simulation is built."""
+    import os
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    r = subprocess.run([sys.executable, "-m", "rnmujoco.cli", "sweep", "--controllers", "pid",
+                        "--perturb", "hydraulics.bulk_modulus_Pa=10%", "--out",
+                        str(tmp_path / "o")], capture_output=True, text=True, env=env)
+    assert r.returncode == 2
+    assert r.stderr.count("\n") == 1 and "allowed: SECTION.KEY=±P%" in r.stderr, r.stderr
+
+
+def test_the_compile_note_is_said_once_when_armed_and_the_cache_is_empty(tmp_path, capsys,
+                                                                          monkeypatch):
+    import numba
+
+    from rnmujoco import _kernel_cache as K
+    monkeypatch.setattr(numba.config, "CACHE_DIR", str(tmp_path))
+    K.note_first_compile()                       # not armed (the API): nothing
+    K.arm_compile_note()
+    K.note_first_compile()
+    K.note_first_compile()                       # once only
+    assert capsys.readouterr().err.count("compiling the simulation kernels") == 1
+    (tmp_path / "core.run_ticks-154.py311.nbi").write_bytes(b"")
+    K.arm_compile_note()
+    K.note_first_compile()                       # cached: nothing
+    assert capsys.readouterr().err == ""

@@ -16,7 +16,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-__all__ = ["configure", "source_hash"]
+__all__ = ["configure", "source_hash", "arm_compile_note", "note_first_compile"]
 
 KEEP = 3        # cache versions kept beside the current one
 
@@ -59,3 +59,28 @@ def configure() -> Path:
     for p in old[KEEP:]:
         shutil.rmtree(p, ignore_errors=True)
     return target
+
+
+_COMPILE_NOTE = {"armed": False}
+
+
+def arm_compile_note() -> None:
+    """A command asks for the one-line "compiling" note: said by :func:`note_first_compile`
+    when the first simulation is built, after the command has checked its input (a bad
+    command line stays one line). The API never arms it: it prints nothing."""
+    _COMPILE_NOTE["armed"] = True
+
+
+def note_first_compile() -> None:
+    """Called where a simulation is built: once, if armed and the loop kernels are not cached
+    yet, say that the first run compiles them (about a minute here)."""
+    if not _COMPILE_NOTE["armed"]:
+        return
+    _COMPILE_NOTE["armed"] = False
+    import sys
+
+    import numba
+    cache = Path(numba.config.CACHE_DIR)
+    if not any(cache.rglob("core.run_ticks-*.nbi")):
+        sys.stderr.write("rnmujoco: compiling the simulation kernels (first run only; numba "
+                         "caches them, later runs start at once)...\n")

@@ -400,13 +400,11 @@ def _cmd_plan(args) -> int:
 
 
 def _note_first_compile() -> None:
-    """Say so when the compiled kernels are not cached yet: the first run compiles them (about
-    10 s here), once per source version (rnmujoco._kernel_cache)."""
-    import numba
-    cache = Path(numba.config.CACHE_DIR)
-    if not any(cache.rglob("core.run_ticks-*.nbi")):
-        sys.stderr.write("rnmujoco: compiling the simulation kernels (first run only; numba "
-                         "caches them, later runs start at once)...\n")
+    """Say so when the compiled kernels are not cached yet: the first run compiles them (about a
+    minute here), once per source version (rnmujoco._kernel_cache). Said when the first
+    simulation is built, so that an error in the input found before still comes alone."""
+    from rnmujoco._kernel_cache import arm_compile_note
+    arm_compile_note()
 
 
 def _progress_bar(total: int, desc: str):

@@ -160,6 +160,8 @@ class ClosedLoop:
         """``reference_acc_m_s2``: the references' accelerations (None: zeros); ``u_add_V``:
         a signal added at the valve to each controller's command, per tick (a test signal for
         loop identification; None: none)."""
+        from rnmujoco._kernel_cache import note_first_compile
+        note_first_compile()           # a command's note, before its first compile
         self.plant = plant
         self.controllers = controllers
         self.tc = control_period_s

@@ -15,6 +15,8 @@ __all__ = ["run_scenario", "build_plant", "make_loop"]
 
 def build_plant(scenario: Scenario, params: Params):
     """A plant at rest at the scenario's initial rod positions."""
+    from rnmujoco._kernel_cache import note_first_compile
+    note_first_compile()               # a command's note, before its first compile
     if scenario.kind == "bench":
         (cyl,) = scenario.cylinders
         plant = BenchPlant(params, cyl)
