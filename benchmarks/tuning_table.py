@@ -33,14 +33,12 @@ def row(path: Path) -> str:
     if "plugins" in doc:            # a plug-in example: its own search space (b0 if it has one)
         spec = re.search(r"rnmujoco tune --controller (\S+) --case", text).group(1)
         label = next(iter(doc["plugins"]))
-        return _row(text, label, spec, case, doc["plugins"][label],
-                    nominal_velocity_gain_per_V(rnmujoco.load_params().hydraulics))
+        return _row(text, label, spec, case, doc["plugins"][label])
     controller = next(iter(doc["controllers"]))
-    return _row(text, controller, controller, case, doc["controllers"][controller],
-                nominal_velocity_gain_per_V(rnmujoco.load_params().hydraulics))
+    return _row(text, controller, controller, case, doc["controllers"][controller])
 
 
-def _row(text, label, controller, case, values, b0) -> str:
+def _row(text, label, controller, case, values) -> str:
     cost = re.search(r"start ([0-9.]+) -> tuned ([0-9.]+) \((\d+) closed-loop evaluations\); "
                      r"per restart: ([0-9., ]+)", text)
     params = rnmujoco.load_params()
@@ -55,8 +53,9 @@ def _row(text, label, controller, case, values, b0) -> str:
             worst = min(worst, d)
         note = " (≈ 0, the term's floor)" if floor else " **at bound**" if d < 0.01 else ""
         cells.append(f"{k} {v:.4g} [{lo:.3g}, {hi:.3g}]{note}")
+    b0 = nominal_velocity_gain_per_V(params.hydraulics)
     scale = values.get("b0_scale", values.get("kv_scale"))
-    gain = "—" if b0 is None or scale is None else f"{scale * b0:.4f} ({scale:.3f} × {b0:.4f})"
+    gain = "—" if scale is None else f"{scale * b0:.4f} ({scale:.3f} × {b0:.4f})"
     return (f"| `{label}` | {cost.group(1)} → {cost.group(2)} | {cost.group(4)} | "
             f"{cost.group(3)} | {'; '.join(cells)} | {gain} | {worst:.2f} |")
 

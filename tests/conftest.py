@@ -72,3 +72,16 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if SHARED_MODULE_FIXTURES & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.xdist_group(item.module.__name__))
+
+
+def _default_sigint():
+    """In the child, Ctrl-C as a terminal gives it: a shell without job control starts
+    background jobs with SIGINT ignored, and an ignored signal stays ignored through exec."""
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+@pytest.fixture
+def default_sigint():
+    """``preexec_fn`` for a Ctrl-C test's child process: SIGINT at its default."""
+    return _default_sigint

@@ -11,13 +11,6 @@ import pytest
 from rnmujoco.params import default_params
 
 
-
-def _default_sigint():
-    """In the child, Ctrl-C as a terminal gives it: a shell without job control starts
-    background jobs with SIGINT ignored, and an ignored signal stays ignored through exec."""
-    import signal
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
 def read_video(path):
     """Decode an MP4 with the ffmpeg of imageio-ffmpeg: (frames, metadata). (mediapy's reader
     cannot parse the stream header this ffmpeg 9 prints; its writer works.)"""
@@ -173,7 +166,7 @@ def test_two_controllers_side_by_side_with_a_legend(tmp_path):
 
 
 @pytest.mark.serial
-def test_ctrl_c_in_the_demo_is_one_line_and_exit_130(tmp_path):
+def test_ctrl_c_in_the_demo_is_one_line_and_exit_130(tmp_path, default_sigint):
     """SIGINT while the video is being encoded (polling for the encoder's temporary file):
     one line, exit 130, no file left behind."""
     import signal
@@ -184,7 +177,7 @@ def test_ctrl_c_in_the_demo_is_one_line_and_exit_130(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "rnmujoco.cli", "demo", "--controller",
                              "pid", "--width", "320", "--height", "180", "--fps", "30",
                              "--out", str(out)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, preexec_fn=_default_sigint)
+                            stderr=subprocess.PIPE, preexec_fn=default_sigint)
     deadline = time.monotonic() + 600
     while not list(tmp_path.glob(".d.tmp-*")):
         assert proc.poll() is None, proc.communicate()

@@ -29,13 +29,6 @@ hostile_value = st.one_of(
     st.booleans(), st.text(max_size=8), st.lists(st.integers(), max_size=3))
 
 
-
-def _default_sigint():
-    """In the child, Ctrl-C as a terminal gives it: a shell without job control starts
-    background jobs with SIGINT ignored, and an ignored signal stays ignored through exec."""
-    import signal
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
 def _toml_value(v):
     if isinstance(v, bool):
         return "true" if v else "false"
@@ -181,7 +174,8 @@ def square_folder(tmp_path_factory):
                                    pytest.param("timeseries", marks=pytest.mark.serial),
                                    "metrics", "never"])
 def test_interrupted_compare_leaves_the_old_complete_folder_or_the_new_one(tmp_path, point,
-                                                                          square_folder):
+                                                                          square_folder,
+                                                                          default_sigint):
     """SIGINT at several points of a compare into an existing output folder: afterwards the
     folder holds either the previous run's complete set (plots and all) or the new complete
     set, never a mix, its manifest matches every file, and no partial folder is left."""
@@ -194,7 +188,7 @@ def test_interrupted_compare_leaves_the_old_complete_folder_or_the_new_one(tmp_p
     # the second run: other cases, no plots, so the new set differs from the old in its files
     proc = subprocess.Popen(base + ["--case", "sine-load,const-load-sine", "--no-plots"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            preexec_fn=_default_sigint)
+                            preexec_fn=default_sigint)
     stage = lambda: next(tmp_path.glob(".o.partial-*"), None)   # noqa: E731
     conditions = {
         "started": lambda: stage() is not None,

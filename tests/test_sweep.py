@@ -13,13 +13,6 @@ LOADS = [0.0, 500.0, 1000.0]
 CONTROLLERS = ["pid", "tf-adrc"]
 
 
-
-def _default_sigint():
-    """In the child, Ctrl-C as a terminal gives it: a shell without job control starts
-    background jobs with SIGINT ignored, and an ignored signal stays ignored through exec."""
-    import signal
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
 def _table(path):
     """sweep.csv without the wall-time column (the only one that may differ)."""
     with open(path) as f:
@@ -270,7 +263,8 @@ def test_a_sweep_whose_plugin_was_edited_runs_again_instead_of_reusing(params, t
 
 
 @pytest.mark.serial
-def test_an_interrupted_63_run_sweep_keeps_its_finished_runs(params, tmp_path):
+def test_an_interrupted_63_run_sweep_keeps_its_finished_runs(params, tmp_path,
+                                                              default_sigint):
     """Ctrl-C in the middle of a 63-run sweep (one task: the default batch size 64): every
     run finished so far is kept, the message says how many and that the same command
     resumes, and a resumed sweep would skip exactly those (polling, no fixed sleeps)."""
@@ -285,7 +279,7 @@ def test_an_interrupted_63_run_sweep_keeps_its_finished_runs(params, tmp_path):
     cmd = [sys.executable, "-m", "rnmujoco.cli", "sweep", "--case", "arc", "--controllers",
            spec, "--load-kg", "0:1000:63", "--no-plots", "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            preexec_fn=_default_sigint)
+                            preexec_fn=default_sigint)
     deadline = time.monotonic() + 600
     while len(list((out / "runs").glob("*.json"))) < 3:
         assert proc.poll() is None, proc.communicate()

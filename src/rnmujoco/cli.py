@@ -578,6 +578,7 @@ def _cmd_margins(args) -> int:
         print(f"  {_one_line(line)[:200]}")
     return 3 if any(r["status"] == "diverged" for r in recs) else 0
 
+
 def _cmd_compile(args) -> int:
     import numba
 

@@ -77,7 +77,7 @@ def _analysis_kernels() -> None:
     _replay(ctl.kind, ctl.cp, ctl.cs, *ctl.surfaces(), np.zeros((2, N_SIG)), tc)
 
 
-#: what each compiling process does, by name
+#: the kernel groups, by name: what each builds (compile_kernels runs them in turn)
 KERNEL_GROUPS = {"loop": _loop_kernels, "batch": _batch_kernels, "analysis": _analysis_kernels}
 
 
