@@ -133,3 +133,17 @@ def test_the_compile_note_is_said_once_when_armed_and_the_cache_is_empty(tmp_pat
     K.arm_compile_note()
     K.note_first_compile()                       # cached: nothing
     assert capsys.readouterr().err == ""
+
+
+def test_every_commands_help_renders():
+    """argparse formats each help string with %: a lone '%' (as in '1 % air') once printed the
+    option's internals (its option_strings dict) in `tune --help`."""
+    import argparse
+
+    from rnmujoco.cli import build_parser
+    parser = build_parser()
+    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    assert subs
+    for name, sub in subs[0].choices.items():
+        text = sub.format_help()
+        assert "option_strings" not in text and "argparse" not in text, name

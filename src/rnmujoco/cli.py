@@ -155,8 +155,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--case", choices=list(TRAINING_CASES), default="arc-loads",
                    help="training set: arc-loads (the arc at 0, 500 and 1000 kg), arc-robust "
                         "(the same on the nominal and on the soft plant of params/soft-plant.toml: "
-                        "1 % air, 10 m hoses) or arc tunes the arm's [controllers.NAME], a bench case (run on "
-                        "both cylinders) the bench's [controllers.NAME.bench], square+arc one "
+                        "1 %% air, 10 m hoses) or arc tunes the arm's [controllers.NAME], a bench "
+                        "case (run on both cylinders) the bench's [controllers.NAME.bench], square+arc one "
                         "set for both (default %(default)s)")
     p.add_argument("--aggregate", choices=list(AGGREGATES), default="mean",
                    help="cost over the training set: the mean or the worst of its runs' costs "
