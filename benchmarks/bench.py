@@ -3,7 +3,9 @@
     make bench            # or: .venv/bin/python benchmarks/bench.py [--quick]
 
 Figures: machine; bare mj_step of the arm (us); one closed-loop physics step of the arm with both
-cylinders' hydraulics and each controller (us, and the ratio to bare stepping); the real-time
+cylinders' hydraulics and each controller (us, and the ratio to bare stepping, from rest and
+along the loop's own motion); where the loop's extra time goes (hydraulics, control tick,
+state check); the real-time
 factor of a whole 20 s arc run (set-up and recording included); one compiled fuzzy evaluation vs
 one scikit-fuzzy compute() (us, ratio); one call of each controller (us); a 256-load sweep of the
 arc batched with mujoco.batch (us per simulated step) beside bare batched stepping of the same
@@ -104,6 +106,113 @@ def fuzzy_inference_costs() -> None:
           f"compute() {t_psk * 1e3:.2f} ms: {t_psk / t_pid:,.0f} x faster")
 
 
+def same_motion_kernels():
+    """Two compiled loops for the bare-MuJoCo reference of the closed loop's own motion: the
+    closed loop recording each physics step's actuator forces and seal friction levels, and a
+    replay that steps MuJoCo (mj_step1, the recorded ctrl and frictionloss, mj_step2) through
+    the same forces without hydraulics or controllers. The bare mj_step above steps the arm
+    from rest with no forces (it slumps onto its stops): a different motion, a different
+    constraint set."""
+    from numba import njit
+
+    from rnmujoco.physics.plant import OK
+    from rnmujoco.simulation.core import _physics_step, check_state, control_tick
+    from rnmujoco.simulation.mjffi import call_mj
+
+    @njit
+    def record(n, rates, mj, cyl, ctl, inp, out, sens, forces, friction):
+        i = 0
+        for k in range(n):
+            call_mj(mj.step1, mj.model, mj.data)
+            control_tick(k, rates.tc_s, mj, cyl, ctl, inp, out, sens)
+            for s in range(rates.n_sub):
+                if s > 0:
+                    call_mj(mj.step1, mj.model, mj.data)
+                _physics_step(rates, mj, cyl, inp)
+                forces[i] = mj.ctrl
+                for c in range(cyl.fidx.shape[0]):
+                    friction[i, c] = cyl.floss[cyl.fidx[c]]
+                i += 1
+                call_mj(mj.step2, mj.model, mj.data)
+            if check_state(cyl.hp, cyl.hs, mj.qpos, mj.qvel, mj.warnings, mj.bad_warnings,
+                           out.status) != OK:
+                return k
+        return n
+
+    @njit
+    def replay(mj, cyl, forces, friction):
+        for i in range(forces.shape[0]):
+            call_mj(mj.step1, mj.model, mj.data)
+            mj.ctrl[:] = forces[i]
+            for c in range(cyl.fidx.shape[0]):
+                cyl.floss[cyl.fidx[c]] = friction[i, c]
+            call_mj(mj.step2, mj.model, mj.data)
+
+    return record, replay
+
+
+def same_motion_bare(sc, name, params, kernels) -> float:
+    """Bare MuJoCo stepping [s per physics step] along the motion of controller ``name``'s
+    closed-loop run of scenario ``sc`` (best of 3)."""
+    record, replay = kernels
+    lp = make_loop(sc, name, params)
+    nphys = lp.n * lp.n_sub
+    forces = np.zeros((nphys, lp.plant.d.ctrl.shape[0]))
+    friction = np.zeros((nphys, len(lp.plant.fidx)))
+    record(lp.n, *lp.bundles(), lp.sensing, forces, friction)
+    best = np.inf
+    for _ in range(3):
+        lp = make_loop(sc, name, params)
+        _, mj, cyl, *_ = lp.bundles()
+        t0 = time.perf_counter()
+        replay(mj, cyl, forces, friction)
+        best = min(best, time.perf_counter() - t0)
+    return best / nphys
+
+
+def loop_parts(sc, params) -> None:
+    """Where a closed-loop physics step's time goes beyond MuJoCo's (PID and TF-ADRC, the state
+    of tick 2000 of the arc, each part called 20000 times in a compiled loop): both cylinders'
+    hydraulics and seals per physics step; the control tick (gravity loads, signal rows, both
+    controllers, the record) and the state check per control tick."""
+    from numba import njit
+
+    from rnmujoco.simulation.core import _physics_step, check_state, control_tick, run_ticks
+
+    @njit
+    def hydraulics(n, rates, mj, cyl, inp):
+        for _ in range(n):
+            _physics_step(rates, mj, cyl, inp)
+
+    @njit
+    def tick(n, rates, mj, cyl, ctl, inp, out, sens):
+        for i in range(n):
+            control_tick(i % 4000, rates.tc_s, mj, cyl, ctl, inp, out, sens)
+
+    @njit
+    def check(n, mj, cyl, out):
+        s = 0
+        for _ in range(n):
+            s += check_state(cyl.hp, cyl.hs, mj.qpos, mj.qvel, mj.warnings, mj.bad_warnings,
+                             out.status)
+        return s
+
+    n = 20000
+    for name in ("pid", "tf-adrc"):
+        lp = make_loop(sc, name, params)
+        rates, mj, cyl, ctl, inp, out = lp.bundles()
+        run_ticks(0, 2000, rates, mj, cyl, ctl, inp, out, lp.sensing, False)
+        parts = []
+        for fn, args in ((hydraulics, (rates, mj, cyl, inp)),
+                         (tick, (rates, mj, cyl, ctl, inp, out, lp.sensing)),
+                         (check, (mj, cyl, out))):
+            fn(10, *args)
+            parts.append(best_of(lambda: fn(n, *args), 1, repeat=5) / n)
+        print(f"closed-loop parts, {name}: hydraulics of both cylinders {parts[0] * 1e9:.0f} ns "
+              f"per physics step, control tick {parts[1] * 1e9:.0f} ns and state check "
+              f"{parts[2] * 1e9:.0f} ns per control tick")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="skip the compare --case all timing")
@@ -131,6 +240,7 @@ def main() -> None:
     forms = {python_pid: "python-pid", f"{examples}:PythonPIDSignals": "python-pid-signals",
              f"{examples}:PythonPIDBoth": "python-pid-both"}
     per_step_of = {}
+    kernels = same_motion_kernels()
     for name in (*CONTROLLERS, *forms):
         run_scenario(sc, name, params, record_terms=False)      # compile / warm caches
         loop_s, whole_s = [], []
@@ -146,9 +256,15 @@ def main() -> None:
         wall = min(whole_s)
         label = forms.get(name, name)
         per_step_of[label] = per_step
+        same = ""
+        if name in CONTROLLERS:
+            motion = same_motion_bare(sc, name, params, kernels)
+            same = (f"; bare MuJoCo along the same motion {motion * 1e6:.2f} us "
+                    f"({per_step / motion:4.2f} x)")
         print(f"closed-loop arc, {label:9s}: {per_step * 1e6:6.2f} us per physics step "
               f"({per_step / bare:4.2f} x bare), whole 20 s arc run in {wall:.3f} s = "
-              f"{sc.duration_s / wall:6.1f} x real time")
+              f"{sc.duration_s / wall:6.1f} x real time{same}")
+    loop_parts(sc, params)
     env_step_cost(params, per_step_of["pid"] * round(params.simulation.control_period_s / dt))
     print(f"plug-in protocol: a pure-Python PID (examples/sliding_mode.py:PythonPID, called "
           f"once per 1 kHz tick) costs {per_step_of['python-pid'] / per_step_of['pid']:.2f} x "

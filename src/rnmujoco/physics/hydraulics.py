@@ -129,7 +129,7 @@ def chamber_volumes_m3(v01, v02, a1, a2, stroke, y):
     return v01 + a1 * y, v02 + a2 * (stroke - y)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def fluid_compliance_per_Pa(hp, p):
     """1 / E [1/Pa] of the oil at gauge pressure p: the constant model's 1/beta_e, or the
     mixture of gas-free oil and entrained air (:mod:`rnmujoco.physics.oil`)."""
@@ -145,7 +145,7 @@ def fluid_compliance_per_Pa(hp, p):
     return (1.0 + r * el / (n * big_p)) / (el * (1.0 + r))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def node_compliances_m3_Pa(hp, y, p1, p2, pa, pb):
     """Compliances dV/dp [m^3/Pa] of the pressure nodes at rod position y: (cap chamber, rod
     chamber, line A, line B). Without counterbalance valves each chamber node includes its hose
@@ -222,7 +222,7 @@ def _clamp_chamber(p, c, pt, p_relief, relief, makeup, e_clamp):
     return p, relief, makeup, e_clamp
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _spool_current(hp, hs, u_V, dt):
     """The signal chain: volts -> amplifier mA -> saturated solenoid current -> hysteresis ->
     spool lag -> overlap (deadband); returns the spool's effective opening in mA."""

@@ -57,25 +57,33 @@ OK, BAD_PRESSURE, BAD_STATE, BAD_WARNING = 0, 1, 2, 3
 
 
 # ---------------------------------------------------------------- compiled coupling
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def arm_gravity_loads(qfrc_bias, act_moment, rownnz, rowadr, colind, act, out):
     """Rod forces that would balance gravity and velocity-dependent forces now: solve
     moment[:, :2]^T F = qfrc_bias[:2] for the two cylinders' actuators ``act``."""
-    m = np.zeros((2, 2))
+    a_ = b_ = c_ = d_ = 0.0      # moment[r, c] of rod r on joint c (scalars: no allocation)
     for r in range(2):
         a = act[r]
         for j in range(rownnz[a]):
             c = colind[rowadr[a] + j]
             if c < 2:
-                m[r, c] = act_moment[rowadr[a] + j]
-    a_, b_, c_, d_ = m[0, 0], m[0, 1], m[1, 0], m[1, 1]
+                mom = act_moment[rowadr[a] + j]
+                if r == 0:
+                    if c == 0:
+                        a_ = mom
+                    else:
+                        b_ = mom
+                elif c == 0:
+                    c_ = mom
+                else:
+                    d_ = mom
     t1, t2 = qfrc_bias[0], qfrc_bias[1]
     det = a_ * d_ - b_ * c_
     out[0] = (d_ * t1 - c_ * t2) / det
     out[1] = (a_ * t2 - b_ * t1) / det
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def apply_forces(hp, hs, nsub, u, pos, vel, pidx, poff, act, load_act, fl, ctrl, dt, floss,
                  fidx):
     """One physics step's hydraulics: every cylinder's pressures from the latest rod motion,
@@ -84,30 +92,33 @@ def apply_forces(hp, hs, nsub, u, pos, vel, pidx, poff, act, load_act, fl, ctrl,
     load FL too."""
     for c in range(hp.shape[0]):
         v = vel[pidx[c]]
-        f = cylinder_step(hp[c], hs[c], u[c], pos[pidx[c]] - poff[c], v, dt, nsub[c])
-        if hp[c, H_FRIC] != 0.0:
-            fc, fs = seal_friction_levels(hp[c], hs[c, S_P1], hs[c, S_P2])
-            hs[c, S_FCOUL], hs[c, S_FBRK] = fc, fs
+        hpc, hsc = hp[c], hs[c]      # one view of each row (a view costs its reference count)
+        f = cylinder_step(hpc, hsc, u[c], pos[pidx[c]] - poff[c], v, dt, nsub[c])
+        if hpc[H_FRIC] != 0.0:
+            fc, fs = seal_friction_levels(hpc, hsc[S_P1], hsc[S_P2])
+            hsc[S_FCOUL], hsc[S_FBRK] = fc, fs
             floss[fidx[c]] = fs
-            f += stribeck_extra_force(fc, fs, hp[c, H_VS], v)
+            f += stribeck_extra_force(fc, fs, hpc[H_VS], v)
         ctrl[act[c]] = f
         if load_act[c] >= 0:
             ctrl[load_act[c]] = -fl[c]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def check_state(hp, hs, qpos, qvel, warn, bad_warn, status):
     """Status of the plant: OK, or the first problem found (code, cylinder or warning, which
     pressure) written to status[0], status[2], status[3]."""
-    for w in bad_warn:
+    # index loops: an array iterator holds a reference (an atomic count pair per tick)
+    for j in range(bad_warn.shape[0]):
+        w = bad_warn[j]
         if warn[w] > 0:
             status[0], status[2], status[3] = BAD_WARNING, w, 0
             return BAD_WARNING
     s = 0.0
-    for x in qpos:
-        s += x
-    for x in qvel:
-        s += x
+    for j in range(qpos.shape[0]):
+        s += qpos[j]
+    for j in range(qvel.shape[0]):
+        s += qvel[j]
     if not math.isfinite(s):
         status[0], status[2], status[3] = BAD_STATE, -1, 0
         return BAD_STATE

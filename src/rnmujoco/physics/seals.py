@@ -22,7 +22,7 @@ from rnmujoco.physics.hydraulics import H_FC, H_FPP, H_FPR, H_FS, H_FSR
 __all__ = ["seal_friction_levels", "stribeck_extra_force"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def seal_friction_levels(hp, p1, p2):
     """(Coulomb, break-away) friction [N] of the seals at chamber pressures P1, P2 (gauge)."""
     pressure_part = hp[H_FPP] * abs(p1 - p2) + hp[H_FPR] * max(p2, 0.0)

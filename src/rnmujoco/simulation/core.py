@@ -90,23 +90,25 @@ def fill_signals(k, tc, mj, cyl, inp, sens):
                      inp.ref_acc, inp.sig, sens)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def fill_signal_rows(k, tc, pos, pidx, poff, hs, ref, ref_vel, ref_acc, sig_rows, sens):
     """:func:`fill_signals` on the arrays themselves (a call from Python unboxes these few,
     not the bundles' forty)."""
+    # the transducers are called only when on: a call that takes the Sensing bundle costs
+    # about 0.2 us (its arrays' reference counts), the whole tick's rows 10 ns without
     for c in range(sig_rows.shape[0]):
-        sig = sig_rows[c]
-        sig[SIG_T] = k * tc
-        sig[SIG_DT] = tc
-        sig[SIG_REF] = ref[k, c]
-        sig[SIG_REF_VEL] = ref_vel[k, c]
-        sig[SIG_REF_ACC] = ref_acc[k, c]
-        sig[SIG_MEAS] = measure(sens, k, c, pos[pidx[c]] - poff[c])   # (y when exact)
-        sig[SIG_P1] = measure_pressure(sens, k, c, 0, hs[c, S_P1])
-        sig[SIG_P2] = measure_pressure(sens, k, c, 1, hs[c, S_P2])
+        y, p1, p2 = pos[pidx[c]] - poff[c], hs[c, S_P1], hs[c, S_P2]
+        sig_rows[c, SIG_T] = k * tc
+        sig_rows[c, SIG_DT] = tc
+        sig_rows[c, SIG_REF] = ref[k, c]
+        sig_rows[c, SIG_REF_VEL] = ref_vel[k, c]
+        sig_rows[c, SIG_REF_ACC] = ref_acc[k, c]
+        sig_rows[c, SIG_MEAS] = measure(sens, k, c, y) if sens.on else y
+        sig_rows[c, SIG_P1] = measure_pressure(sens, k, c, 0, p1) if sens.p_on else p1
+        sig_rows[c, SIG_P2] = measure_pressure(sens, k, c, 1, p2) if sens.p_on else p2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def control_tick(k, tc, mj, cyl, ctl, inp, out, sens):
     """Tick k: measure each rod, run its controller, record; u and fl hold for the tick, and so
     does the external clamp-head force (world z component ``xfrc[head_i]``, positive down)."""
@@ -117,7 +119,8 @@ def control_tick(k, tc, mj, cyl, ctl, inp, out, sens):
                           mj.moment_colind, cyl.act, inp.fl)
     pos, vel, pidx, poff = mj.pos, mj.vel, cyl.pidx, cyl.poff
     rec, cs, hs, u, fl = out.rec, ctl.cs, cyl.hs, inp.u, inp.fl
-    fill_signals(k, tc, mj, cyl, inp, sens)
+    fill_signal_rows(k, tc, pos, pidx, poff, hs, inp.ref, inp.ref_vel, inp.ref_acc, inp.sig,
+                     sens)
     for c in range(ctl.kinds.shape[0]):
         y = pos[pidx[c]] - poff[c]
         r = inp.ref[k, c]
@@ -145,7 +148,7 @@ def control_tick(k, tc, mj, cyl, ctl, inp, out, sens):
                 out.terms[k, c, j] = cs[c, j]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _physics_step(rates, mj, cyl, inp):
     apply_forces(cyl.hp, cyl.hs, cyl.nsub, inp.u, mj.pos, mj.vel, cyl.pidx, cyl.poff, cyl.act,
                  cyl.load_act, inp.fl, mj.ctrl, rates.dt_s, cyl.floss, cyl.fidx)

@@ -82,7 +82,7 @@ class PID(Controller):
 
 
 # ---------------------------------------------------------------- compiled step
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def pid_step(kind, cp, cs, g2, g2n, sig, dt):
     """PID / fuzzy PID (equations: :mod:`rnmujoco.controllers.pid`, ``.fuzzy_pid``) on the
     tick's signals ``sig``."""

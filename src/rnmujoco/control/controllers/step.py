@@ -26,7 +26,7 @@ from rnmujoco.control.controllers.pid import pid_step
 __all__ = ["controller_step"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def controller_step(kind, cp, cs, g3, g3n, g2, g2n, sig, dt):
     """Valve command [V] of one controller for one control period from the tick's signal row
     ``sig`` (:mod:`rnmujoco.control.signals`); NaN for an unknown kind, which the loop's state

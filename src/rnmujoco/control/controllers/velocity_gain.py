@@ -52,7 +52,7 @@ def set_velocity_gain(cp, h: HydraulicParams, scale: float, gain_model: str,
     cp[C_LOADF] = load_filter_s
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def update_load(cp, cs, sig, dt):
     """Low-pass the measured load pressure P1 - R P2 (the load model only; it starts at the
     first tick's value)."""
@@ -68,7 +68,7 @@ def update_load(cp, cs, sig, dt):
         cs[G_FA] = pl
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def velocity_gain(cp, cs, sign):
     """b [V/s per V] for a command of sign ``sign`` (>= 0: extending)."""
     if cp[C_GLOAD] == 0.0:
