@@ -29,9 +29,20 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))   # its sibling, pressure_feedback.py
-from pressure_feedback import DEFAULTS, SEARCH_SPACE, PressureFeedbackLaw  # noqa: E402
+from pressure_feedback import DEFAULTS, SEARCH_SPACE, TUNED, PressureFeedbackLaw  # noqa: E402
 
 JACOBIAN_STEP_M = 1e-4       # central differences of the head position over the rods
+
+#: the start: the tuned single-cylinder law (pressure_feedback.TUNED) with a contour weight of
+#: 0.3 (mean J 177.4 over arc-robust: the soft plant rings at that weight with these gains)
+START = {**DEFAULTS, **TUNED, "contour_weight": 0.3, "jacobian_period_s": 0.05}
+#: the values in use, tuned with the other controllers' effort and plant set: rnmujoco tune
+#: --controller examples/two_cylinder.py:CrossCoupled --case arc-robust --budget 120
+#: --restarts 3 --seed 0 (mean J 177.4 -> 40.07; per restart 44.99, 40.07, 41.47). The
+#: decentralised law (contour_weight 0, pressure_feedback.TUNED) has J 38.85: the contour
+#: coupling does not pay on this arc (docs/tuning.md)
+CROSS_TUNED = {"loop_gain_1_s": 12.425426742467693, "integral_time_s": 0.5660101157295042,
+               "contour_weight": 0.6287620375065093}
 
 
 class CrossCoupled:
@@ -41,7 +52,7 @@ class CrossCoupled:
     name = "cross-coupled"
     cylinders = "both"           # made once per run: CrossCoupled(("AC", "DE"), params)
     output_limit_V = 333.333
-    parameters = {**DEFAULTS, "contour_weight": 0.3, "jacobian_period_s": 0.05}
+    parameters = {**START, **CROSS_TUNED}   # [plugins.cross-coupled] overrides any
     search_space = {**SEARCH_SPACE, "contour_weight": (0.0, 2.0, "linear")}
 
     def __init__(self, cylinders: tuple[str, ...], params):
