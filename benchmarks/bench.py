@@ -119,6 +119,8 @@ def same_motion_kernels():
     from rnmujoco.simulation.core import _physics_step, check_state, control_tick
     from rnmujoco.simulation.mjffi import call_mj
 
+    # core.run_ticks' loop with the forces recorded after each physics step (kept here, not
+    # as a hook in run_ticks: the library's hot loop carries no benchmark-only branch)
     @njit
     def record(n, rates, mj, cyl, ctl, inp, out, sens, forces, friction):
         i = 0

@@ -35,7 +35,7 @@ from rnmujoco.physics.sensing import Sensing, measure, measure_pressure
 from rnmujoco.simulation.mjffi import call_mj
 
 __all__ = ["Rates", "MujocoViews", "CylinderBank", "ControllerBank", "TickInputs", "Recorder",
-           "BatchSensing", "fill_signals", "fill_signal_rows", "control_tick", "run_ticks",
+           "BatchSensing", "fill_signal_rows", "control_tick", "run_ticks",
            "batch_control_tick", "batch_apply_forces",
            "batch_check", "N_REC"]
 
@@ -80,20 +80,13 @@ BatchSensing = namedtuple("BatchSensing", "on noise bias_m resolution_m delay bu
                                           "p_resolution_Pa p_buf")
 
 
-@njit(cache=True)
-def fill_signals(k, tc, mj, cyl, inp, sens):
-    """Tick k's signal rows ``inp.sig`` (cylinder, N_SIG), what every controller reads: time,
-    period, the references, the measured rod position and chamber pressures (through the
-    transducers of ``sens``). After the tick's mj_step1; filling a tick twice gives the same
-    rows (the Python controllers' tick reads them first, rnmujoco.simulation.loop)."""
-    fill_signal_rows(k, tc, mj.pos, cyl.pidx, cyl.poff, cyl.hs, inp.ref, inp.ref_vel,
-                     inp.ref_acc, inp.sig, sens)
-
-
 @njit(cache=True, inline="always")
 def fill_signal_rows(k, tc, pos, pidx, poff, hs, ref, ref_vel, ref_acc, sig_rows, sens):
-    """:func:`fill_signals` on the arrays themselves (a call from Python unboxes these few,
-    not the bundles' forty)."""
+    """Tick k's signal rows ``sig_rows`` (cylinder, N_SIG), what every controller reads: time,
+    period, the references, the measured rod position and chamber pressures (through the
+    transducers of ``sens``). After the tick's mj_step1; filling a tick twice gives the same
+    rows (the Python controllers' tick reads them first, rnmujoco.simulation.loop). Takes the
+    arrays, not the bundles: a call from Python unboxes these few, not the bundles' forty."""
     # the transducers are called only when on: a call that takes the Sensing bundle costs
     # about 0.2 us (its arrays' reference counts), the whole tick's rows 10 ns without
     for c in range(sig_rows.shape[0]):
