@@ -124,6 +124,7 @@ def test_the_compile_note_is_said_once_when_armed_and_the_cache_is_empty(tmp_pat
 
     from rnmujoco import _kernel_cache as K
     monkeypatch.setattr(numba.config, "CACHE_DIR", str(tmp_path))
+    monkeypatch.setitem(K._COMPILE_NOTE, "armed", False)   # whatever ran before in this worker
     K.note_first_compile()                       # not armed (the API): nothing
     K.arm_compile_note()
     K.note_first_compile()
@@ -133,6 +134,18 @@ def test_the_compile_note_is_said_once_when_armed_and_the_cache_is_empty(tmp_pat
     K.arm_compile_note()
     K.note_first_compile()                       # cached: nothing
     assert capsys.readouterr().err == ""
+
+
+def test_a_refused_command_leaves_the_compile_note_disarmed(tmp_path, monkeypatch):
+    """main() called in-process with input refused before any simulation is built: the note it
+    armed is not said later by the API (the CI failure of stop 31: a test's refused command
+    armed the note, and a later test in the same worker heard it)."""
+    from rnmujoco import _kernel_cache as K
+    from rnmujoco.cli import main
+    monkeypatch.setitem(K._COMPILE_NOTE, "armed", False)
+    assert main(["tune", "--controller", "pid",          # refused after the note is armed
+                 "--out", str(tmp_path / "t.txt")]) == 2
+    assert K._COMPILE_NOTE["armed"] is False
 
 
 def test_every_commands_help_renders():

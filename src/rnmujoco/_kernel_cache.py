@@ -16,7 +16,8 @@ import shutil
 import tempfile
 from pathlib import Path
 
-__all__ = ["configure", "source_hash", "arm_compile_note", "note_first_compile"]
+__all__ = ["configure", "source_hash", "arm_compile_note", "disarm_compile_note",
+           "note_first_compile"]
 
 KEEP = 3        # cache versions kept beside the current one
 
@@ -69,6 +70,12 @@ def arm_compile_note() -> None:
     when the first simulation is built, after the command has checked its input (a bad
     command line stays one line). The API never arms it: it prints nothing."""
     _COMPILE_NOTE["armed"] = True
+
+
+def disarm_compile_note() -> None:
+    """A command has ended: a note it armed but never said (its input was refused before a
+    simulation was built) must not be said later by API calls in the same process."""
+    _COMPILE_NOTE["armed"] = False
 
 
 def note_first_compile() -> None:

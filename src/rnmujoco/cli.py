@@ -808,6 +808,9 @@ def main(argv: list[str] | None = None) -> int:
         return _interrupted(args)
     except KeyboardInterrupt:
         return _interrupted(args)
+    finally:
+        from rnmujoco._kernel_cache import disarm_compile_note
+        disarm_compile_note()        # main() called in-process: the API after it stays silent
 
 
 def _from_interrupt(exc: BaseException) -> bool:
