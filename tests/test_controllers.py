@@ -424,3 +424,34 @@ def test_engineered_adrc_on_the_plan_commands_the_feedforward(params):
     b0 = params.controller("adrc").b0_scale * nominal_velocity_gain_per_V(h)
     assert c.terms["ff"] == pytest.approx(h.transducer_gain_V_m * 0.05 / b0, rel=1e-12)
     assert u == pytest.approx(c.terms["ff"] + c.terms["u0"], rel=1e-12)
+
+
+@pytest.mark.parametrize("which", ["tf", "pid"])
+def test_chain_inference_equals_the_general_one(which):
+    """The chain path (two sets per input, the rules they meet, the closed-form centroid) gives
+    the general one's outputs (every set's membership, every rule, every piece sorted) to
+    round-off, over the inputs' whole range, beyond it (clipped) and on the set peaks."""
+    from rnmujoco.control.fuzzy import pid_fuzzy, tf_fuzzy
+    surf = (fuzzy.tf_adrc_system_compiled() if which == "tf" else
+            fuzzy.fuzzy_pid_system_compiled())
+    n = surf.n
+    fast = surf.flat.copy()
+    general = surf.flat.copy()
+    rules = 1 + n + (9 + 15 if which == "tf" else 21)
+    flags = rules + (27 if which == "tf" else 147)
+    assert fast[flags] == 1.0 and fast[flags + 1] == 1.0     # both set families are chains
+    general[flags:flags + 2] = 0.0
+    rng = np.random.default_rng(5)
+    if which == "tf":
+        pts = np.vstack([rng.uniform(-0.2, 1.2, (4000, 3)), np.round(rng.uniform(0, 1, (500, 3))
+                                                                     * 4) / 4])
+        worst = max(abs(tf_fuzzy(fast, *p) - tf_fuzzy(general, *p)) for p in pts)
+    else:
+        pts = np.vstack([rng.uniform(-4, 4, (4000, 2)), np.round(rng.uniform(-3, 3, (500, 2)))])
+        a, b = np.zeros(3), np.zeros(3)
+        worst = 0.0
+        for p in pts:
+            pid_fuzzy(fast, p[0], p[1], a)
+            pid_fuzzy(general, p[0], p[1], b)
+            worst = max(worst, float(np.abs(a - b).max()))
+    assert worst < 1e-13

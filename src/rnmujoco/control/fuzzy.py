@@ -12,10 +12,13 @@ defuzzification (scikit-fuzzy's defaults):
 
 One scikit-fuzzy ``compute()`` costs milliseconds, far too slow for a 1 kHz loop. The compiled
 kernels (:func:`rnmujoco.control.fuzzy.tf_fuzzy`, :func:`rnmujoco.control.fuzzy.pid_fuzzy`) do the same
-arithmetic on the same sampled universes (201 and 241 points): triangle memberships, min for AND
-and implication, max aggregation, and skfuzzy's centroid of the sampled aggregate, in about a
-microsecond per call. They agree with scikit-fuzzy to round-off (tests), so nothing is
-interpolated and nothing has to be built or cached before the first run.
+inference on the same sets: triangle memberships, min for AND and implication, max aggregation,
+and the centroid of the aggregate, integrated exactly (it is piecewise linear), in 0.2-0.3 us per
+call. Both systems' sets form chains (only neighbours overlap), so an input activates two sets
+at most, only the 8 (TF) or 4 (PID) rules they meet are visited, and the aggregate between two
+output peaks has a closed-form area and moment. They agree with scikit-fuzzy within its
+sampling of the universe (201 and 241 points; tests), so nothing is interpolated and nothing
+has to be built or cached before the first run.
 """
 
 from __future__ import annotations
@@ -138,7 +141,8 @@ class MamdaniTF:
             table[names_in.index(e), names_in.index(r), names_in.index(a)] = names_out.index(o)
         self.flat = np.concatenate([[self.n], _universe(0.0, 1.0, self.n),
                                     _sets_array(TF_INPUT_SETS), _sets_array(TF_OUTPUT_SETS),
-                                    table.ravel(), [float(is_chain(TF_OUTPUT_SETS))],
+                                    table.ravel(), [float(is_chain(TF_OUTPUT_SETS)),
+                                                    float(is_chain(TF_INPUT_SETS))],
                                     np.zeros(TF_SCRATCH)]).astype(float)
 
     def __call__(self, e: float, r: float, a: float) -> float:
@@ -158,7 +162,7 @@ class MamdaniPID:
                                                       names.index(kd)]
         self.flat = np.concatenate([[self.n], _universe(-3.0, 3.0, self.n),
                                     _sets_array(PID_SETS), table.ravel(),
-                                    [float(is_chain(PID_SETS))],
+                                    [float(is_chain(PID_SETS)), float(is_chain(PID_SETS))],
                                     np.zeros(PID_SCRATCH)]).astype(float)
         self._out = np.zeros(3)
 
@@ -208,7 +212,9 @@ def set_occupancy(x) -> dict[str, float]:
 # A Mamdani system is one flat float64 array (built by rnmujoco.fuzzy): the number n of universe
 # samples, the n samples, the triangles (a, b, c) of the input sets, of the output sets, the
 # rule table (output set index per combination of input sets, row-major), whether the output
-# sets form a chain (:func:`is_chain`: the centroid's fast exact path), then scratch. Evaluation is exact,
+# sets form a chain (:func:`is_chain`: the centroid's closed form), whether the input sets do
+# (then an input activates two neighbouring sets at most, and only their rules are visited),
+# then scratch. Evaluation is exact,
 # the same arithmetic as scikit-fuzzy: triangle memberships, AND = min, implication = min,
 # aggregation = max, and the centroid of the sampled aggregate (skfuzzy.defuzzify.centroid).
 @njit(cache=True, inline="always")
@@ -223,7 +229,7 @@ def _sort_head(x, n):
         x[j + 1] = v
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def tri(x, a, b, c):
     """Triangular membership (a = b or b = c make a shoulder), as skfuzzy.trimf."""
     if x < a or x > c:
@@ -256,38 +262,51 @@ def centroid_work_size(n_sets: int) -> int:
     return 5 * 3 * n_sets + 64 + 3 * n_sets * 3 * n_sets
 
 
-@njit(cache=True)
-def _chain_centroid(sys, sets, n_sets, alpha, ts):
-    """:func:`mamdani_centroid` for a chain of sets (:func:`is_chain`). Between the peaks c_k,
-    c_k+1 (t = (x - c_k) / w in [0, 1]) the aggregate is max(min(a, 1 - t), min(b, t)) with a, b
-    the two sets' clip levels; it is linear between the points 0, 1 - a, b, a, 1/2, 1 - b, 1,
-    where its pieces meet, so each interval is integrated exactly with at most six pieces.
-    ``ts``: scratch of 7 floats."""
+@njit(cache=True, inline="always")
+def _chain_interval(a, b):
+    """Area and first moment over t in [0, 1] of f(t) = max(min(a, 1 - t), min(b, t)), the
+    aggregate between two neighbouring peaks of a chain (clip levels a, b), in closed form. The
+    falling side g = min(a, 1 - t) and the rising side h = min(b, t) cross at the level
+    min(a, b, 1/2), at t*; f is g before t* and h after it, and each is linear in two pieces.
+    Written in 1 - t on g's falling piece, so that nothing cancels when a is small."""
+    if a <= b:
+        ts = a if a < 0.5 else 0.5
+    else:
+        ts = 1.0 - b if b < 0.5 else 0.5
+    k = 1.0 - a                        # g: flat at a on [0, k], then 1 - t
+    if ts <= k:
+        area = a * ts
+        mom = 0.5 * a * ts * ts
+    else:
+        u = 1.0 - ts                   # integral of (1 - s) and s (1 - s) over [k, ts]
+        area = a * k + 0.5 * (a * a - u * u)
+        mom = 0.5 * a * k * k + 0.5 * (a * a - u * u) - (a * a * a - u * u * u) / 3.0
+    if ts >= b:                        # h: t on [0, b], then flat at b
+        area += b * (1.0 - ts)
+        mom += 0.5 * b * (1.0 - ts) * (1.0 + ts)
+    else:
+        area += 0.5 * (b * b - ts * ts) + b * (1.0 - b)
+        mom += (b * b * b - ts * ts * ts) / 3.0 + 0.5 * b * (1.0 - b) * (1.0 + b)
+    return area, mom
+
+
+@njit(cache=True, inline="always")
+def _chain_centroid(sys, sets, n_sets, alpha, at):
+    """:func:`mamdani_centroid` for a chain of sets (:func:`is_chain`), clip levels
+    ``alpha[at:at + n_sets]`` (an offset, not a slice: a view costs an atomic reference count
+    in the 1 kHz loop). Only neighbours overlap, so between the peaks c_k, c_k+1 (t = (x - c_k)
+    / w) the aggregate depends on those two sets' clip levels alone and is integrated in closed
+    form (:func:`_chain_interval`)."""
     sum_a = 0.0
     sum_ma = 0.0
     for k in range(n_sets - 1):
-        a = alpha[k]
-        b = alpha[k + 1]
+        a = alpha[at + k]
+        b = alpha[at + k + 1]
         if a <= 0.0 and b <= 0.0:
             continue
         c0 = sys[sets + 3 * k + 1]
         w = sys[sets + 3 * (k + 1) + 1] - c0
-        ts[0], ts[1], ts[2], ts[3], ts[4], ts[5], ts[6] = 0.0, 1.0 - a, b, a, 0.5, 1.0 - b, 1.0
-        _sort_head(ts, 7)
-        area = 0.0
-        mom = 0.0
-        t1 = 0.0
-        y1 = max(min(a, 1.0), min(b, 0.0))
-        for i in range(1, 7):
-            t2 = ts[i]
-            if t2 <= t1 or t2 > 1.0:
-                continue
-            y2 = max(min(a, 1.0 - t2), min(b, t2))
-            d = t2 - t1
-            area += 0.5 * d * (y1 + y2)
-            mom += d * (t1 * (2.0 * y1 + y2) + t2 * (y1 + 2.0 * y2)) / 6.0
-            t1 = t2
-            y1 = y2
+        area, mom = _chain_interval(a, b)
         sum_a += w * area
         sum_ma += w * (c0 * area + w * mom)
     return sum_ma / max(sum_a, 2.220446049250313e-16)
@@ -305,7 +324,7 @@ def mamdani_centroid(sys, n, sets, n_sets, alpha, work, chain=False):
     :func:`centroid_work_size` floats (no allocation per call); ``chain``: the sets form a
     chain, integrate it by :func:`_chain_centroid`."""
     if chain:
-        return _chain_centroid(sys, sets, n_sets, alpha, work)
+        return _chain_centroid(sys, sets, n_sets, alpha, 0)
     # pieces y = s x + q on [xa, xb] of every active clipped set (rise, flat top, fall)
     K = 3 * n_sets
     ps = work[0:K]
@@ -375,7 +394,7 @@ def mamdani_centroid(sys, n, sets, n_sets, alpha, work, chain=False):
     return sum_ma / max(sum_a, 2.220446049250313e-16)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _clip_to_universe(sys, n, x):
     lo, hi = sys[1], sys[n]
     return lo if x < lo else (hi if x > hi else x)
@@ -391,67 +410,130 @@ def _memberships(sys, n, sets, n_sets, x, mu):
         mu[k] = tri(x, sys[b], sys[b + 1], sys[b + 2])
 
 
+@njit(cache=True, inline="always")
+def _chain_pair(sys, n, sets, n_sets, x):
+    """For input sets that form a chain: x (clipped to the universe) lies between the peaks of
+    sets k and k + 1, its memberships mu_k, mu_k+1 (by :func:`tri`, as :func:`_memberships`),
+    every other set's 0. Returns (k, mu_k, mu_k+1); k = -1 outside the outer peaks (no set)."""
+    x = _clip_to_universe(sys, n, x)
+    if x < sys[sets + 1] or x > sys[sets + 3 * (n_sets - 1) + 1]:
+        return -1, 0.0, 0.0
+    k = 0
+    while k < n_sets - 2 and x > sys[sets + 3 * (k + 1) + 1]:
+        k += 1
+    b = sets + 3 * k
+    return (k, tri(x, sys[b], sys[b + 1], sys[b + 2]),
+            tri(x, sys[b + 3], sys[b + 4], sys[b + 5]))
+
+
 # each system's flat array ends with its own scratch (memberships, clip levels, the centroid's
 # pieces and breakpoints), so an evaluation allocates nothing; a loop evaluates on its own copy
 TF_SCRATCH = 9 + 5 + centroid_work_size(5)
 PID_SCRATCH = 14 + 21 + centroid_work_size(7)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def tf_fuzzy(sys, e, r, a):
     """The TF-ADRC module: inputs (clipped to the universe) with 3 sets each, 27 rules, output o
-    with 5 sets; returns the centroid."""
+    with 5 sets; returns the centroid. Input sets in a chain (ours): each input activates two
+    neighbouring sets at most, so 8 of the 27 rules are visited; the clip levels are the same
+    min / max of the same memberships either way."""
     n = int(sys[0])
     ins = 1 + n
     outs = ins + 9
     rules = outs + 15
     chain = sys[rules + 27] != 0.0
-    w0 = rules + 28
-    me = sys[w0:w0 + 3]
-    mr = sys[w0 + 3:w0 + 6]
-    ma = sys[w0 + 6:w0 + 9]
-    alpha = sys[w0 + 9:w0 + 14]
-    _memberships(sys, n, ins, 3, e, me)
-    _memberships(sys, n, ins, 3, r, mr)
-    _memberships(sys, n, ins, 3, a, ma)
-    alpha[:] = 0.0
-    for i in range(3):
-        for j in range(3):
-            for k in range(3):
-                w = min(me[i], mr[j], ma[k])
-                o = int(sys[rules + 9 * i + 3 * j + k])
-                if w > alpha[o]:
-                    alpha[o] = w
-    return mamdani_centroid(sys, n, outs, 5, alpha, sys[w0 + 14:], chain)
+    w0 = rules + 29
+    al = w0 + 9                        # the five clip levels sys[al:al + 5]
+    for o in range(5):
+        sys[al + o] = 0.0
+    if sys[rules + 28] != 0.0:
+        ke, e0, e1 = _chain_pair(sys, n, ins, 3, e)
+        kr, r0, r1 = _chain_pair(sys, n, ins, 3, r)
+        ka, a0, a1 = _chain_pair(sys, n, ins, 3, a)
+        if ke >= 0 and kr >= 0 and ka >= 0:
+            for i in range(2):
+                mi = e0 if i == 0 else e1
+                if mi <= 0.0:
+                    continue
+                for j in range(2):
+                    mj = min(mi, r0 if j == 0 else r1)
+                    if mj <= 0.0:
+                        continue
+                    for k in range(2):
+                        w = min(mj, a0 if k == 0 else a1)
+                        o = al + int(sys[rules + 9 * (ke + i) + 3 * (kr + j) + ka + k])
+                        if w > sys[o]:
+                            sys[o] = w
+    else:
+        me = sys[w0:w0 + 3]
+        mr = sys[w0 + 3:w0 + 6]
+        ma = sys[w0 + 6:w0 + 9]
+        _memberships(sys, n, ins, 3, e, me)
+        _memberships(sys, n, ins, 3, r, mr)
+        _memberships(sys, n, ins, 3, a, ma)
+        for i in range(3):
+            for j in range(3):
+                for k in range(3):
+                    w = min(me[i], mr[j], ma[k])
+                    o = al + int(sys[rules + 9 * i + 3 * j + k])
+                    if w > sys[o]:
+                        sys[o] = w
+    if chain:
+        return _chain_centroid(sys, outs, 5, sys, al)
+    return mamdani_centroid(sys, n, outs, 5, sys[al:al + 5], sys[w0 + 14:], False)
 
 
-@njit(cache=True)
-def pid_fuzzy(sys, e, ec, out):
+@njit(cache=True, inline="always")
+def pid_fuzzy(sys, e, ec, out, at=0):
     """The fuzzy PID's tables: inputs e, ec (clipped) with 7 sets, 49 rules, three outputs
-    (dKp, dKi, dKd) on the same 7 sets; writes the three centroids to out[:3]."""
+    (dKp, dKi, dKd) on the same 7 sets; writes the three centroids to out[at:at + 3]. Input
+    sets in a chain (ours): 4 of the 49 rules are visited."""
     n = int(sys[0])
     sets = 1 + n
     rules = sets + 21
     chain = sys[rules + 147] != 0.0
-    w0 = rules + 148
-    me = sys[w0:w0 + 7]
-    mc = sys[w0 + 7:w0 + 14]
-    alpha = sys[w0 + 14:w0 + 35]
-    _memberships(sys, n, sets, 7, e, me)
-    _memberships(sys, n, sets, 7, ec, mc)
-    alpha[:] = 0.0
-    for i in range(7):
-        if me[i] == 0.0:
-            continue
-        for j in range(7):
-            w = min(me[i], mc[j])
-            if w == 0.0:
+    w0 = rules + 149
+    al = w0 + 14                       # the clip levels of output q: sys[al + 7 q:al + 7 q + 7]
+    for o in range(21):
+        sys[al + o] = 0.0
+    if sys[rules + 148] != 0.0:
+        ke, e0, e1 = _chain_pair(sys, n, sets, 7, e)
+        kc, c0, c1 = _chain_pair(sys, n, sets, 7, ec)
+        if ke >= 0 and kc >= 0:
+            for i in range(2):
+                mi = e0 if i == 0 else e1
+                if mi <= 0.0:
+                    continue
+                for j in range(2):
+                    w = min(mi, c0 if j == 0 else c1)
+                    if w <= 0.0:
+                        continue
+                    row = rules + 3 * (7 * (ke + i) + kc + j)
+                    for q in range(3):
+                        o = al + 7 * q + int(sys[row + q])
+                        if w > sys[o]:
+                            sys[o] = w
+    else:
+        me = sys[w0:w0 + 7]
+        mc = sys[w0 + 7:w0 + 14]
+        _memberships(sys, n, sets, 7, e, me)
+        _memberships(sys, n, sets, 7, ec, mc)
+        for i in range(7):
+            if me[i] == 0.0:
                 continue
-            row = rules + 3 * (7 * i + j)
-            for q in range(3):
-                o = int(sys[row + q])
-                if w > alpha[7 * q + o]:
-                    alpha[7 * q + o] = w
-    work = sys[w0 + 35:]
+            for j in range(7):
+                w = min(me[i], mc[j])
+                if w == 0.0:
+                    continue
+                row = rules + 3 * (7 * i + j)
+                for q in range(3):
+                    o = al + 7 * q + int(sys[row + q])
+                    if w > sys[o]:
+                        sys[o] = w
     for q in range(3):
-        out[q] = mamdani_centroid(sys, n, sets, 7, alpha[7 * q:7 * q + 7], work, chain)
+        if chain:
+            out[at + q] = _chain_centroid(sys, sets, 7, sys, al + 7 * q)
+        else:
+            out[at + q] = mamdani_centroid(sys, n, sets, 7, sys[al + 7 * q:al + 7 * q + 7],
+                                           sys[w0 + 35:], False)

@@ -103,7 +103,7 @@ def pid_step(kind, cp, cs, g2, g2n, sig, dt):
     dmeas = -(cs[P_YF] - y_prev) / dt      # derivative on the measurement: no kick on steps
     kp, ki, kd = cp[C_KP], cp[C_KI], cp[C_KD]
     if kind == KIND_FUZZY_PID:
-        pid_fuzzy(g2, e * cp[C_ES], de * cp[C_ERS], cs[P_DKP:P_DKP + 3])
+        pid_fuzzy(g2, e * cp[C_ES], de * cp[C_ERS], cs, P_DKP)   # writes cs[P_DKP:P_DKP + 3]
         kp = max(0.0, kp + cp[C_DKP] * cs[P_DKP])
         ki = max(0.0, ki + cp[C_DKI] * cs[P_DKI])
         kd = max(0.0, kd + cp[C_DKD] * cs[P_DKD])
