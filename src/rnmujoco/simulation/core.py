@@ -32,6 +32,7 @@ from rnmujoco.control.signals import (
 from rnmujoco.physics.hydraulics import S_F, S_P1, S_P2
 from rnmujoco.physics.plant import OK, apply_forces, arm_gravity_loads, check_state
 from rnmujoco.physics.sensing import Sensing, measure, measure_pressure
+from rnmujoco.simulation.borrowed import borrow
 from rnmujoco.simulation.mjffi import call_mj
 
 __all__ = ["Rates", "MujocoViews", "CylinderBank", "ControllerBank", "TickInputs", "Recorder",
@@ -155,6 +156,9 @@ def run_ticks(k0, k1, rates, mj, cyl, ctl, inp, out, sens, measured):
     completed (status[1] = the failing tick). Runs without the GIL (it touches no Python
     object; MuJoCo's steps need none), so another thread of the process, compare's writer,
     runs beside it."""
+    # the bundles' arrays without reference counts for the call (rnmujoco.simulation.borrowed)
+    mj, cyl, ctl, inp, out, sens = (borrow(mj), borrow(cyl), borrow(ctl), borrow(inp),
+                                    borrow(out), borrow(sens))
     for k in range(k0, k1):
         if not (measured and k == k0):
             call_mj(mj.step1, mj.model, mj.data)
@@ -192,6 +196,8 @@ def batch_control_tick(k, rates, mj, cyl, ctl, inp, out, sens, alive):
     """:func:`control_tick` for every live simulation b of a batch, each measuring through its
     own transducer (row b of the :class:`BatchSensing` ``sens``, the same Sensing a serial run
     of it has)."""
+    mj, cyl, ctl, inp, out, sens = (borrow(mj), borrow(cyl), borrow(ctl), borrow(inp),
+                                    borrow(out), borrow(sens))
     for b in range(ctl.kinds.shape[0]):
         if alive[b]:
             mj_b, cyl_b, ctl_b, inp_b, out_b = _row_of_batch(b, mj, cyl, ctl, inp, out)
@@ -204,6 +210,7 @@ def batch_control_tick(k, rates, mj, cyl, ctl, inp, out, sens, alive):
 @njit(cache=True)
 def batch_apply_forces(rates, mj, cyl, ctl, inp, out, alive):
     """One physics step's hydraulics for every live simulation (mujoco.batch steps them)."""
+    mj, cyl, ctl, inp, out = borrow(mj), borrow(cyl), borrow(ctl), borrow(inp), borrow(out)
     for b in range(cyl.hp.shape[0]):
         if alive[b]:
             mj_b, cyl_b, ctl_b, inp_b, out_b = _row_of_batch(b, mj, cyl, ctl, inp, out)
@@ -213,6 +220,7 @@ def batch_apply_forces(rates, mj, cyl, ctl, inp, out, alive):
 @njit(cache=True)
 def batch_check(k, mj, cyl, ctl, inp, out, alive):
     """Check every live simulation after tick k; a failing one is marked dead (status[b])."""
+    mj, cyl, ctl, inp, out = borrow(mj), borrow(cyl), borrow(ctl), borrow(inp), borrow(out)
     for b in range(cyl.hp.shape[0]):
         if alive[b]:
             mj_b, cyl_b, ctl_b, inp_b, out_b = _row_of_batch(b, mj, cyl, ctl, inp, out)
