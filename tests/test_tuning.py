@@ -74,7 +74,8 @@ def test_engineered_bounds_come_from_the_plant_and_hold_the_starting_values(para
     """b0 within x0.5-x2 of physics, omega_o up to w_lim (the first hydraulic mode over the
     training loads, or the spool's corner), the TD limit at least twice the reference's peak
     acceleration; the defaults (tuned on the arm, inherited by the bench where its table is silent)
-    sit inside, none on a bound. A softer plant lowers the bound."""
+    sit inside, none on a bound but the fuzzy PID's schedule at its off end. A softer plant
+    lowers the bound."""
     from rnmujoco.analysis import verification as V
     from rnmujoco.control.design import model_limit_rad_s, peak_reference_acceleration_V_s2
     from rnmujoco.experiments.tuning import search_space
@@ -89,6 +90,13 @@ def test_engineered_bounds_come_from_the_plant_and_hold_the_starting_values(para
         for key, (lo, hi, _) in space.items():
             if key in ("kd", "dkd_per_unit"):   # the derivative's floor 0 is reachable
                 assert lo == 0.0 <= getattr(c, key) < hi
+                continue
+            if name == "fuzzy-pid" and key in ("dkp_per_unit", "dki_per_unit"):
+                # the schedule's scales may end at their floor, its "off" end (the tuning
+                # from the PID left them there, docs/tuning.md): at full scale (|dK| = 3) the
+                # floor moves its gain by at most 2 % of the base gain, nothing lower exists
+                base = c.kp if key == "dkp_per_unit" else c.ki
+                assert lo <= getattr(c, key) < hi and 3 * lo <= 0.02 * base, (name, key)
                 continue
             assert lo < getattr(c, key) < hi, (name, key)
         if name in ("adrc", "tf-adrc"):
