@@ -116,6 +116,7 @@ def same_motion_kernels():
     from numba import njit
 
     from rnmujoco.physics.plant import OK
+    from rnmujoco.simulation.borrowed import borrow
     from rnmujoco.simulation.core import _physics_step, check_state, control_tick
     from rnmujoco.simulation.mjffi import call_mj
 
@@ -123,6 +124,8 @@ def same_motion_kernels():
     # as a hook in run_ticks: the library's hot loop carries no benchmark-only branch)
     @njit
     def record(n, rates, mj, cyl, ctl, inp, out, sens, forces, friction):
+        mj, cyl, ctl, inp, out, sens = (borrow(mj), borrow(cyl), borrow(ctl), borrow(inp),
+                                        borrow(out), borrow(sens))
         i = 0
         for k in range(n):
             call_mj(mj.step1, mj.model, mj.data)
@@ -179,20 +182,26 @@ def loop_parts(sc, params) -> None:
     controllers, the record) and the state check per control tick."""
     from numba import njit
 
+    from rnmujoco.simulation.borrowed import borrow
     from rnmujoco.simulation.core import _physics_step, check_state, control_tick, run_ticks
 
+    # each part borrows its bundles as run_ticks does (no reference counts)
     @njit
     def hydraulics(n, rates, mj, cyl, inp):
+        mj, cyl, inp = borrow(mj), borrow(cyl), borrow(inp)
         for _ in range(n):
             _physics_step(rates, mj, cyl, inp)
 
     @njit
     def tick(n, rates, mj, cyl, ctl, inp, out, sens):
+        mj, cyl, ctl, inp, out, sens = (borrow(mj), borrow(cyl), borrow(ctl), borrow(inp),
+                                        borrow(out), borrow(sens))
         for i in range(n):
             control_tick(i % 4000, rates.tc_s, mj, cyl, ctl, inp, out, sens)
 
     @njit
     def check(n, mj, cyl, out):
+        mj, cyl, out = borrow(mj), borrow(cyl), borrow(out)
         s = 0
         for _ in range(n):
             s += check_state(cyl.hp, cyl.hs, mj.qpos, mj.qvel, mj.warnings, mj.bad_warnings,
