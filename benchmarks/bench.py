@@ -234,11 +234,17 @@ def main() -> None:
     dt = params.simulation.timestep_s
     print(f"physics step {dt * 1e3:g} ms, control period {params.simulation.control_period_s * 1e3:g} ms")
 
-    # bare stepping of the same model
+    # bare stepping of the same model, timed again beside every loop timing below and the
+    # fastest kept: a shared host's noise then slows the reference as often as the loops
     plant = ArmPlant(params)
     m, d = plant.m, plant.d
-    bare = best_of(lambda: mujoco.mj_step(m, d), 2000)
-    print(f"bare mj_step (arm): {bare * 1e6:.2f} us")
+    bare_times = []
+
+    def time_bare() -> float:
+        t = best_of(lambda: mujoco.mj_step(m, d), 2000)
+        bare_times.append(t)
+        return t
+    time_bare()
 
     # closed-loop physics step per controller (controller at 1 kHz, 2 physics steps per tick):
     # the loop alone, then the whole run (plant set-up, recording) for the real-time factor
@@ -252,24 +258,36 @@ def main() -> None:
              f"{examples}:PythonPIDBoth": "python-pid-both"}
     per_step_of = {}
     kernels = same_motion_kernels()
-    for name in (*CONTROLLERS, *forms):
+    names = (*CONTROLLERS, *forms)
+    for name in names:
         run_scenario(sc, name, params, record_terms=False)      # compile / warm caches
-        loop_s, whole_s = [], []
-        for _ in range(3):
+    # three rounds over every loop, each loop timing beside a bare one; the best of each kept
+    loop_s = {name: [] for name in names}
+    whole_s = {name: [] for name in names}
+    motion_s = {name: [] for name in CONTROLLERS}
+    for _ in range(3):
+        for name in names:
+            time_bare()
             lp = make_loop(sc, name, params)
             t0 = time.perf_counter()
             run_loop(lp)
-            loop_s.append(time.perf_counter() - t0)
+            loop_s[name].append(time.perf_counter() - t0)
             t0 = time.perf_counter()
             run_scenario(sc, name, params, record_terms=False)
-            whole_s.append(time.perf_counter() - t0)
-        per_step = min(loop_s) / n_phys
-        wall = min(whole_s)
+            whole_s[name].append(time.perf_counter() - t0)
+            if name in CONTROLLERS:
+                motion_s[name].append(same_motion_bare(sc, name, params, kernels))
+    bare = min(bare_times)
+    print(f"bare mj_step (arm): {bare * 1e6:.2f} us (best of {len(bare_times)} timings spread "
+          f"over the loops' below; slowest {max(bare_times) * 1e6:.2f} us)")
+    for name in names:
+        per_step = min(loop_s[name]) / n_phys
+        wall = min(whole_s[name])
         label = forms.get(name, name)
         per_step_of[label] = per_step
         same = ""
         if name in CONTROLLERS:
-            motion = same_motion_bare(sc, name, params, kernels)
+            motion = min(motion_s[name])
             same = (f"; bare MuJoCo along the same motion {motion * 1e6:.2f} us "
                     f"({per_step / motion:4.2f} x)")
         print(f"closed-loop arc, {label:9s}: {per_step * 1e6:6.2f} us per physics step "
