@@ -334,12 +334,18 @@ def main() -> None:
                            capture_output=True)
             print(f"rnmujoco compare --case all --no-margins (36 runs + plots + report): "
                   f"{time.perf_counter() - t0:.1f} s wall")
-            # the same runs without plots, beside the summed time of their simulations
+            # the same runs without plots, beside the summed time of their simulations: on
+            # the default threads (one per core) and on one
             t0 = time.perf_counter()
             subprocess.run([sys.executable, "-m", "rnmujoco.cli", "compare", "--case", "all",
                             "--no-plots", "--no-margins", "--out", f"{tmp}/np"], check=True,
                            capture_output=True)
             wall = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "rnmujoco.cli", "compare", "--case", "all",
+                            "--no-plots", "--no-margins", "--workers", "1", "--out",
+                            f"{tmp}/np1"], check=True, capture_output=True)
+            wall1 = time.perf_counter() - t0
             from rnmujoco.experiments.cases import case_scenarios
             sims = 0.0
             for case in ("square", "sine-load", "const-load-sine", "random-load", "arc"):
@@ -348,10 +354,12 @@ def main() -> None:
                         t1 = time.perf_counter()
                         run_scenario(scen, name, params)
                         sims += time.perf_counter() - t1
-            print(f"rnmujoco compare --case all --no-plots --no-margins: {wall:.1f} s wall, its 36 "
-                  f"simulations {sims:.1f} s: {wall / sims:.2f} x (goal <= 1.3 x; the rest: "
-                  "Python start-up and imports, compiled-kernel cache loads, metrics, JSON; "
-                  "the time series are written beside the simulations)")
+            print(f"rnmujoco compare --case all --no-plots --no-margins: {wall:.1f} s wall "
+                  f"({os.cpu_count()} simulation threads), its 36 simulations {sims:.1f} s one "
+                  f"after another: {wall / sims:.2f} x (goal <= 1.3 x); with --workers 1 "
+                  f"{wall1:.1f} s: {wall1 / sims:.2f} x (the rest: Python start-up and imports, "
+                  "compiled-kernel cache loads, metrics, JSON; the time series are written "
+                  "beside the simulations)")
             t0 = time.perf_counter()
             subprocess.run([sys.executable, "-m", "rnmujoco.cli", "demo", "--out",
                             f"{tmp}/demo.mp4"], check=True, capture_output=True)

@@ -98,6 +98,27 @@ def test_same_seed_gives_identical_metrics_in_fresh_processes(tmp_path):
         assert a == (outs[1] / "timeseries" / f"random-load-{c}.csv").read_bytes()
 
 
+def test_runs_on_several_threads_write_what_one_thread_writes(tmp_path):
+    """compare --workers 2 simulates two runs at a time (the compiled loop releases the GIL):
+    every output is the serial run's, byte for byte, in the same order; a Python plug-in and a
+    bench case (two runs per controller) included."""
+    from rnmujoco.cli import main
+    outs = []
+    for w in (1, 2):
+        out = tmp_path / f"w{w}"
+        assert main(["compare", "--case", "square,arc", "--controllers",
+                     "pid,tf-adrc,examples/sliding_mode.py:PythonPID", "--no-plots",
+                     "--no-margins", "--workers", str(w), "--out", str(out)]) == 0
+        outs.append(out)
+    assert (outs[0] / "metrics.json").read_bytes() == (outs[1] / "metrics.json").read_bytes()
+    assert (outs[0] / "metrics.csv").read_bytes() == (outs[1] / "metrics.csv").read_bytes()
+    names = sorted(p.name for p in (outs[0] / "timeseries").iterdir())
+    assert len(names) == 6 and names == sorted(p.name for p in (outs[1] / "timeseries").iterdir())
+    for n in names:
+        a, b = (o / "timeseries" / n for o in outs)
+        assert a.read_bytes() == b.read_bytes()
+
+
 def test_random_load_depends_only_on_its_seed():
     t = np.arange(0, 20.001, 1e-3)
     a, b, c = random_load_history(t, 3), random_load_history(t, 3), random_load_history(t, 4)

@@ -212,6 +212,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--versus", metavar="FILE", default=None,
                    help="also run with this parameters file (e.g. params/paper.toml) into "
                         "DIR/versus and put both side by side in report.md")
+    p.add_argument("--workers", type=_int_range("workers", 1, 64), default=None,
+                   help="runs simulated side by side on this many threads (default: one per "
+                        "core); the outputs are the same for any number")
     _add_overload(p)
     _add_common(p)
     p.set_defaults(func=_cmd_compare)
@@ -493,13 +496,14 @@ def _cmd_compare(args) -> int:
     with staged_output_dir(out) as stage:
         if args.versus is not None:
             v = run_comparison(v_params, cases, controllers, load, args.seed, stage / "versus",
-                               progress, make_plots=False, temperatures_c=temps[:1])
+                               progress, make_plots=False, temperatures_c=temps[:1],
+                               workers=args.workers)
             versus = (v["records"], f"`{args.versus}`")
         realistic = None
         if args.realistic:
             r = run_comparison(r_params, cases, controllers, load, args.seed,
                                stage / "realistic", progress, make_plots=False,
-                               temperatures_c=temps[:1])
+                               temperatures_c=temps[:1], workers=args.workers)
             s, v = r_params.sensing, r_params.valve
             realistic = (r["records"], (
                 f"Realistic (`data/realistic.toml`): transducer resolution {s.resolution_um:g} "
@@ -510,7 +514,8 @@ def _cmd_compare(args) -> int:
         summary = run_comparison(params, cases, controllers, load, args.seed, stage, progress,
                                  make_plots=not args.no_plots, temperatures_c=temps,
                                  versus=versus, plot_format=args.plot_format,
-                                 realistic=realistic, margins=not args.no_margins)
+                                 realistic=realistic, margins=not args.no_margins,
+                                 workers=args.workers)
     bar.close()
     total = n_runs + (n_runs // len(temps) if args.versus is not None else 0) + (
         n_runs // len(temps) if args.realistic else 0)

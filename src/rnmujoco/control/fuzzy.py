@@ -432,7 +432,7 @@ TF_SCRATCH = 9 + 5 + centroid_work_size(5)
 PID_SCRATCH = 14 + 21 + centroid_work_size(7)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def tf_fuzzy(sys, e, r, a):
     """The TF-ADRC module: inputs (clipped to the universe) with 3 sets each, 27 rules, output o
     with 5 sets; returns the centroid. Input sets in a chain (ours): each input activates two
@@ -484,7 +484,7 @@ def tf_fuzzy(sys, e, r, a):
     return mamdani_centroid(sys, n, outs, 5, sys[al:al + 5], sys[w0 + 14:], False)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def pid_fuzzy(sys, e, ec, out, at=0):
     """The fuzzy PID's tables: inputs e, ec (clipped) with 7 sets, 49 rules, three outputs
     (dKp, dKi, dKd) on the same 7 sets; writes the three centroids to out[at:at + 3]. Input

@@ -9,6 +9,7 @@ A bench case (square, sine, ...) is two single-cylinder runs, one per cylinder; 
 from __future__ import annotations
 
 import math
+import threading
 from collections import OrderedDict
 from dataclasses import dataclass, field
 
@@ -54,6 +55,7 @@ def check_case(case: str) -> str:
 #: need them: compare's controllers, tune's evaluations, a sweep's controllers
 SCENARIO_CACHE_SIZE = 16
 _SCENARIOS: OrderedDict = OrderedDict()
+_SCENARIOS_LOCK = threading.Lock()     # compare runs cases on several threads
 
 
 def case_scenarios(case: str, params: Params, seed: int = 0,
@@ -69,17 +71,19 @@ def case_scenarios(case: str, params: Params, seed: int = 0,
     arm = is_arm_case(case)
     kg = (params.arm.clamp_head_load_kg if load_kg is None else load_kg) if arm else None
     key = (case, seed, type(seed).__name__, kg, type(kg).__name__, dt)
-    if key in _SCENARIOS:
-        _SCENARIOS.move_to_end(key)
-    elif arm:
-        _SCENARIOS[key] = {"arm": make_scenario(case, None, dt, seed, kg)}  # checks the load
-    else:
-        _SCENARIOS[key] = {c: make_scenario(case, c, dt, seed) for c in CYLINDERS}
-    while len(_SCENARIOS) > SCENARIO_CACHE_SIZE:
-        _SCENARIOS.popitem(last=False)
+    with _SCENARIOS_LOCK:
+        if key in _SCENARIOS:
+            _SCENARIOS.move_to_end(key)
+        elif arm:
+            _SCENARIOS[key] = {"arm": make_scenario(case, None, dt, seed, kg)}  # checks the load
+        else:
+            _SCENARIOS[key] = {c: make_scenario(case, c, dt, seed) for c in CYLINDERS}
+        scenarios = dict(_SCENARIOS[key])
+        while len(_SCENARIOS) > SCENARIO_CACHE_SIZE:
+            _SCENARIOS.popitem(last=False)
     if arm:
         check_arm_load(params, kg)       # the capacity depends on the hydraulics: every time
-    return dict(_SCENARIOS[key])
+    return scenarios
 
 
 @dataclass

@@ -75,12 +75,14 @@ def run_comparison(params: Params, cases: list[str], controllers: list[str], loa
                    seed: int, out: Path, progress=None, make_plots: bool = True,
                    plot_format: str = "png", realistic=None,
                    temperatures_c: list[float] | None = None, versus=None,
-                   margins: bool = False) -> dict:
+                   margins: bool = False, workers: int | None = None) -> dict:
     """Run every (temperature, case, controller), write all outputs; return a summary dict.
     Controller parameters stay as given (tuned at the reference temperature); the oil at each
     temperature changes the hydraulics (:mod:`rnmujoco.oil`). With several temperatures the time
     series get a ``-T<temperature>C`` suffix and report.md gains the robustness table; plots
-    show the first temperature."""
+    show the first temperature. ``workers``: runs simulated side by side on that many threads
+    (None: one per core); the compiled loop releases the GIL, every run has its own MuJoCo
+    model and data, and the results are taken in order, so the outputs do not depend on it."""
     out = prepare_output_dir(out)
     ts_dir = prepare_output_dir(out / "timeseries")
     temps = temperatures_c or [params.oil.temperature_c]
@@ -96,24 +98,32 @@ def run_comparison(params: Params, cases: list[str], controllers: list[str], loa
     # the metrics and plots need, then writes each run's time series while the next runs
     from concurrent.futures import ThreadPoolExecutor
     writer = ThreadPoolExecutor(1, thread_name_prefix="compare-writer")
+    n_threads = max(1, os.cpu_count() or 1) if workers is None else workers
+    simulator = ThreadPoolExecutor(n_threads, thread_name_prefix="compare-run")
     try:
         writer.submit(_import_ahead, make_plots)
-        written = []
+        jobs = []
         for temp in temps:
             suffix = f"-T{temp:g}C" if len(temps) > 1 else ""
-            tick = (lambda label: progress(f"{label}{suffix}")) if progress else None
+            tick = (lambda label, suffix=suffix: progress(f"{label}{suffix}")) if progress \
+                else None
             for case in cases:
                 for choice in choices:
-                    run = run_case(case, choice, params, seed, load_kg, temp, progress=tick)
-                    records.extend(run.records)
-                    failures.extend({**f, "temperature_c": temp} for f in run.failures)
-                    written.append(writer.submit(
-                        _write_timeseries,
-                        ts_dir / f"{case}-{_file_label(choice.label)}{suffix}.csv", run))
-                    if temp == temps[0]:
-                        runs.append(run)
+                    jobs.append((temp, suffix, case, choice, simulator.submit(
+                        run_case, case, choice, params, seed, load_kg, temp, progress=tick)))
+        written = []
+        for temp, suffix, case, choice, job in jobs:      # in order: the same outputs
+            run = job.result()
+            records.extend(run.records)
+            failures.extend({**f, "temperature_c": temp} for f in run.failures)
+            written.append(writer.submit(
+                _write_timeseries, ts_dir / f"{case}-{_file_label(choice.label)}{suffix}.csv",
+                run))
+            if temp == temps[0]:
+                runs.append(run)
         files.extend(f.result() for f in written)
-    finally:        # (on an error or interrupt: no write left running into the folder)
+    finally:        # (on an error or interrupt: no run or write left running into the folder)
+        simulator.shutdown(wait=True, cancel_futures=True)
         writer.shutdown(wait=True, cancel_futures=True)
     keys = RUN_RECORD_KEYS
     files.append(write_json(out / "metrics.json", records))

@@ -224,7 +224,7 @@ def fhan(x1, x2, r, h):
     return -r * a / d
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def td_step(s, i, r0, h0, v0, h):
     """Tracking differentiator with state (s[i], s[i+1]) = (v1, v2) driven by v0."""
     fh = fhan(s[i] - v0, s[i + 1], r0, h0)

@@ -105,7 +105,7 @@ def fal(e, alpha, delta):
     return delta ** (1.0 - alpha) * a ** alpha * (1.0 if e > 0 else -1.0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def eso2_step(z, i, omega_o, y, bu, h):
     """Second-order ESO of y_dot = b u + f in the current form (module doc), state z[i:i+2] =
     (z1 ~ y, z2 ~ f); ``bu`` is the b u applied over the last period."""
@@ -116,7 +116,7 @@ def eso2_step(z, i, omega_o, y, bu, h):
     z[i + 1] += (1.0 - beta) * (1.0 - beta) / h * e
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def td_ff_step(s, i, r0, h0, r, r_dot, r_acc, h):
     """The TD with state (s[i], s[i+1]) = (v1, v2) tracking r with the reference's own velocity
     and acceleration as feed-forward; returns the acceleration it applied."""
@@ -126,7 +126,7 @@ def td_ff_step(s, i, r0, h0, r, r_dot, r_acc, h):
     return a
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def first_order_adrc_step(kind, cp, cs, g3, g3n, sig, dt):
     """ADRC / TF-ADRC at the plant's order (module doc) on the tick's signals ``sig``."""
     kf = cp[C_KF]
