@@ -96,24 +96,38 @@ def run_comparison(params: Params, cases: list[str], controllers: list[str], loa
     check_plugin_tables(params, choices)
     # one writer thread beside the simulations (which run without the GIL): it imports what
     # the metrics and plots need, then writes each run's time series while the next runs
+    import threading
+    from collections import deque
     from concurrent.futures import ThreadPoolExecutor
     writer = ThreadPoolExecutor(1, thread_name_prefix="compare-writer")
     n_threads = max(1, os.cpu_count() or 1) if workers is None else workers
     simulator = ThreadPoolExecutor(n_threads, thread_name_prefix="compare-run")
+    lock = threading.Lock()
+
+    def tick_of(suffix):          # the progress callback, called from the run threads
+        def tick(label):
+            with lock:
+                progress(f"{label}{suffix}")
+        return tick if progress else None
+    specs = deque((temp, f"-T{temp:g}C" if len(temps) > 1 else "", case, choice)
+                  for temp in temps for case in cases for choice in choices)
+    in_flight: deque = deque()
+
+    def submit_next() -> None:
+        temp, suffix, case, choice = specs.popleft()
+        in_flight.append((temp, suffix, case, choice, simulator.submit(
+            run_case, case, choice, params, seed, load_kg, temp, progress=tick_of(suffix))))
     try:
         writer.submit(_import_ahead, make_plots)
-        jobs = []
-        for temp in temps:
-            suffix = f"-T{temp:g}C" if len(temps) > 1 else ""
-            tick = (lambda label, suffix=suffix: progress(f"{label}{suffix}")) if progress \
-                else None
-            for case in cases:
-                for choice in choices:
-                    jobs.append((temp, suffix, case, choice, simulator.submit(
-                        run_case, case, choice, params, seed, load_kg, temp, progress=tick)))
         written = []
-        for temp, suffix, case, choice, job in jobs:      # in order: the same outputs
+        # at most two runs per thread ahead of the one taken (a run holds its recordings)
+        while specs and len(in_flight) < 2 * n_threads:
+            submit_next()
+        while in_flight:                                  # in order: the same outputs
+            temp, suffix, case, choice, job = in_flight.popleft()
             run = job.result()
+            if specs:
+                submit_next()
             records.extend(run.records)
             failures.extend({**f, "temperature_c": temp} for f in run.failures)
             written.append(writer.submit(
@@ -123,8 +137,12 @@ def run_comparison(params: Params, cases: list[str], controllers: list[str], loa
                 runs.append(run)
         files.extend(f.result() for f in written)
     finally:        # (on an error or interrupt: no run or write left running into the folder)
-        simulator.shutdown(wait=True, cancel_futures=True)
-        writer.shutdown(wait=True, cancel_futures=True)
+        simulator.shutdown(wait=False, cancel_futures=True)
+        writer.shutdown(wait=False, cancel_futures=True)
+        try:
+            simulator.shutdown(wait=True)
+        finally:    # a second interrupt while the runs finish still waits for the writer
+            writer.shutdown(wait=True)
     keys = RUN_RECORD_KEYS
     files.append(write_json(out / "metrics.json", records))
     files.append(write_csv(out / "metrics.csv",
