@@ -33,7 +33,8 @@ if [[ $PART == *b* ]]; then
 $R compare --case all --params params/as-published.toml --no-plots --out "$O/compare-published"
 # stability margins of the four built-ins: 3 poses x 3 loads, nominal plant
 $R margins --controllers all --out "$O/margins"
-# ... held and moving at the plan's speed (linear model) a quarter and half way out, half way back
+# ... held and moving at the plan's speed (linear model and identified while moving) a quarter and
+# half way out, half way back
 $R margins --controllers all --moving --no-plots --out "$O/margins-moving"
 # ... and two plug-in examples: the pressure feedback (the classic damping of a hydraulic mode)
 # and the second ADRC design

@@ -1,6 +1,8 @@
-"""Frozen-time linearisation while the rods move (linearize(moving=True), margins --moving):
-the operating point is the one the closed loop passes through, the lands' pressure drops add
-damping, and at a pose where the plan rests the moving model is the held one."""
+"""Frozen-time linearisation while the rods move (linearize(moving=True), margins --moving)
+and identification while moving (analysis.moving_response): the operating point is the one
+the closed loop passes through, the lands' pressure drops add damping, at a pose where the
+plan rests the moving model is the held one, the head swings on its sliding pin, and the
+loops identified in simulation have the frozen-time model's Ms."""
 
 import numpy as np
 import pytest
@@ -37,3 +39,59 @@ def test_moving_adds_the_lands_damping_and_at_rest_is_the_hold(params):
     rest_held = linearize("start", 500.0, params)
     assert np.allclose(rest_moving.A, rest_held.A, rtol=1e-9, atol=1e-12)
     assert rest_moving.info["rod_velocity_m_s"] == [0.0, 0.0]
+
+
+def test_the_clamp_head_swings_almost_undamped_while_its_pin_slides(params):
+    """Held, the head pin's bearing friction holds the clamp head (no slow oscillatory mode);
+    moving, the pin slides, its friction is a constant torque, and the head's pendulum swing
+    (about 0.65 Hz: g / w^2 puts its centre of gravity about 0.6 m below the pin) keeps zeta below 0.01: the mode the moving margins
+    of the ADRC pair peak at."""
+    held = linearize(5.0, 500.0, params)
+    moving = linearize(5.0, 500.0, params, moving=True)
+    assert not [w for w, z in held.modes() if w < 2 * np.pi * 2.0]
+    swing = [(w, z) for w, z in moving.modes() if w < 2 * np.pi * 2.0]
+    assert len(swing) == 1
+    w, z = swing[0]
+    assert 2 * np.pi * 0.5 < w < 2 * np.pi * 0.8 and 0.0 < z < 0.01
+
+
+def test_the_loop_identified_while_moving_agrees_with_the_frozen_time_model(params):
+    """The PID's loops identified in simulation over a 3 s window centred on 5 s of the arc
+    (500 kg; two runs differenced, the head swing's lines left quiet) have the Ms the frozen-
+    time linear model gives on the same lines, within 6 %; the swing's lines are the ones
+    left out; every line's estimate is finite."""
+    from rnmujoco.analysis.linear_loops import analyse
+    from rnmujoco.analysis.moving_response import (
+        linear_on_lines,
+        measure_moving_loop,
+        ms_on_lines,
+    )
+    out = measure_moving_loop("pid", 5.0, 500.0, params)
+    (lin,) = analyse("pid", params, "arm", [(5.0, 500.0, "moving")], keep_response=True)
+    for c, r in out.items():
+        assert r.info["method"] == "moving" and np.all(np.isfinite(r.L))
+        assert any(0.5 < f < 0.8 for f in r.info["guarded_modes_hz"])
+        assert not np.any(np.abs(r.freq_hz - 0.64) < 0.1)
+        assert r.margins.ms == pytest.approx(ms_on_lines(linear_on_lines(lin, c, r.freq_hz)),
+                                             rel=0.06)
+        assert 10.0 < r.info["rod_speed_mm_s"] < 40.0
+
+
+def test_margins_moving_writes_the_held_moving_and_identified_columns(tmp_path):
+    """``margins --moving`` writes moving.csv with every column of MOVING_COLUMNS filled
+    for a pose where the rods move, and its report section."""
+    import csv
+
+    from rnmujoco.cli import main
+    from rnmujoco.experiments.margins import MOVING_COLUMNS
+    out = tmp_path / "m"
+    assert main(["margins", "--controllers", "pid", "--poses", "5", "--load-kg", "500",
+                 "--moving", "--no-plots", "--out", str(out)]) == 0
+    rows = list(csv.DictReader(open(out / "moving.csv")))
+    assert [r["cylinder"] for r in rows] == ["AC", "DE"]
+    assert tuple(rows[0]) == MOVING_COLUMNS
+    for r in rows:
+        assert all(r[k] != "" for k in MOVING_COLUMNS)
+        assert float(r["ms_moving_identified"]) == pytest.approx(
+            float(r["ms_moving_linear_on_lines"]), rel=0.06)
+    assert "Ms moving identified" in (out / "report.md").read_text()

@@ -42,8 +42,9 @@ def add_parser(sub) -> None:
                    help="keep the seals' dry friction (default: left out, as a linear analysis "
                         "must; with it the result depends on the amplitude)")
     p.add_argument("--moving", action="store_true",
-                   help="also the linear model's loops frozen in time while the rods move at "
-                        "the plan's speed at each pose, beside the held ones (moving.csv)")
+                   help="also each pose's loops while the rods move at the plan's speed: the "
+                        "linear model frozen in time and the loop identified in simulation "
+                        "over a 3 s window, beside the held ones (moving.csv)")
     p.add_argument("--out", default="out/margins", help="output folder (default %(default)s)")
     add_plot_options(p, "the Bode and Nyquist plots", "skip the plots")
     add_overload(p)

@@ -26,11 +26,16 @@ __all__ = ["MARGIN_COLUMNS", "MOVING_COLUMNS", "MOVING_POSES", "parse_poses", "p
            "plant_label", "margin_records", "moving_records", "run_margins", "QUICK"]
 
 #: the columns of moving.csv: per controller, cylinder, pose and load, the linear loops held
-#: and moving (Ms, the closed loop's first-mode damping and frequency, stable or not)
+#: and moving (Ms, the closed loop's first-mode damping and frequency, stable or not), and the
+#: loop identified in simulation while moving (:mod:`rnmujoco.analysis.moving_response`): its
+#: Ms over the window's lines, the linear model's over the same lines, where it peaks, the
+#: distortion and status, the lightly damped modes whose lines were left quiet
 MOVING_COLUMNS = ("controller", "cylinder", "pose", "load_kg", "rod_velocity_mm_s",
                   "ms_hold", "ms_moving", "zeta_first_hold", "zeta_first_moving",
                   "omega_first_hold_rad_s", "omega_first_moving_rad_s", "stable_hold",
-                  "stable_moving")
+                  "stable_moving", "ms_moving_identified", "ms_moving_linear_on_lines",
+                  "ms_hz_moving_identified", "distortion_moving", "status_moving",
+                  "guarded_modes_hz")
 #: the poses --moving takes by default: a quarter and half way out, half way back (s on the
 #: arc; at the start and the target the plan is at rest)
 MOVING_POSES = "2.5,5,15"
@@ -154,15 +159,24 @@ def margin_records(params: Params, controllers, poses, loads, seed: int = 0,
     return records, responses
 
 
-def moving_records(params: Params, controllers, poses, loads) -> list[dict]:
+def moving_records(params: Params, controllers, poses, loads, seed: int = 0,
+                   rms_V: float = DEFAULT_RMS_V, progress=None) -> list[dict]:
     """The linear loops (:func:`rnmujoco.analysis.linear_loops.analyse`, dry friction off when
     held) at each pose and load, held and frozen in time while the rods move at the plan's
     speed there (the lands at their actual pressure drops; the seals sliding: the dry
     friction a constant force against the motion, its Stribeck fall-off and the viscous part as
-    slopes): one record per controller, cylinder, pose and load (:data:`MOVING_COLUMNS`)."""
+    slopes): one record per controller, cylinder, pose and load (:data:`MOVING_COLUMNS`);
+    beside them the loops identified in simulation while moving
+    (:func:`rnmujoco.analysis.moving_response.measure_moving_loop`, multisine ``seed`` and
+    ``rms_V``; a run that diverges leaves those columns empty, its status "diverged")."""
     import numpy as np
 
     from rnmujoco.analysis.linear_loops import analyse
+    from rnmujoco.analysis.moving_response import (
+        linear_on_lines,
+        measure_moving_loop,
+        ms_on_lines,
+    )
     from rnmujoco.control.trajectory import plan_arc
     plan = plan_arc(round_trip=True)
     held = [(p, float(kg)) for p in poses for kg in loads]
@@ -170,10 +184,19 @@ def moving_records(params: Params, controllers, poses, loads) -> list[dict]:
     out = []
     for choice in (resolve_controller(c) for c in controllers):
         a_hold = analyse(choice.spec or choice.label, params, "arm", held)
-        a_move = analyse(choice.spec or choice.label, params, "arm", moving)
+        a_move = analyse(choice.spec or choice.label, params, "arm", moving, keep_response=True)
         for (pose, kg), h, m in zip(held, a_hold, a_move):
             t = np.array([arc_pose_s(pose)])
+            try:
+                ident = measure_moving_loop(choice, float(t[0]), kg, params, seed=seed,
+                                            rms_V=rms_V)
+            except DivergenceError as exc:
+                ident = {}
+                if progress:
+                    progress(f"{choice.label} {pose_label(pose)} {kg:g} kg moving: diverged: "
+                             f"{exc}")
             for c in h.cylinders:
+                r = ident.get(c)
                 v = float(plan.rod_m(c, t, 1)[0]) * 1e3
                 out.append({
                     "controller": choice.label, "cylinder": c, "pose": pose_label(pose),
@@ -182,24 +205,41 @@ def moving_records(params: Params, controllers, poses, loads) -> list[dict]:
                     "zeta_first_moving": _finite(m.zeta_first),
                     "omega_first_hold_rad_s": _finite(h.omega_first_rad_s),
                     "omega_first_moving_rad_s": _finite(m.omega_first_rad_s),
-                    "stable_hold": h.stable, "stable_moving": m.stable})
+                    "stable_hold": h.stable, "stable_moving": m.stable,
+                    "ms_moving_identified": _finite(r.margins.ms) if r else None,
+                    "ms_moving_linear_on_lines":
+                        ms_on_lines(linear_on_lines(m, c, r.freq_hz)) if r else None,
+                    "ms_hz_moving_identified": _finite(r.margins.ms_hz) if r else None,
+                    "distortion_moving": _finite(r.distortion) if r else None,
+                    "status_moving": r.status if r else "diverged",
+                    "guarded_modes_hz": (" ".join(f"{x:.2f}" for x in
+                                                  r.info["guarded_modes_hz"]) if r else "")})
+            m.freq_hz = m.L = None          # the responses are not kept beyond their rows
     return out
 
 
 def _moving_section(rows) -> list[str]:
     def f(v, spec):
         return "—" if v is None else format(v, spec)
-    lines = ["## Held and moving (linear model)", "",
+    lines = ["## Held and moving", "",
              "The loops from the linear model at each pose and load: held (dry friction off) "
              "and frozen in time while the rods move at the plan's speed (the lands at their "
-             "pressure drops, the seals sliding).", "",
+             "pressure drops, the seals sliding); and identified in simulation while moving "
+             "(a 3 s window centred on the pose: Ms over its lines, the linear model's over the "
+             "same lines, the distortion the window leaves; the lines at the modes in the last "
+             "column are not excited, so a peak there is the linear model's only).", "",
              "| controller | cylinder | pose | load (kg) | rod speed (mm/s) | Ms held | Ms "
-             "moving | ζ first held | ζ first moving |", "|---|---|---|---|---|---|---|---|---|"]
+             "moving | ζ first held | ζ first moving | Ms moving identified | linear on its "
+             "lines | distortion | modes left out (Hz) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['controller']} | {r['cylinder']} | {r['pose']} | {r['load_kg']:g} | "
                      f"{r['rod_velocity_mm_s']:.1f} | {f(r['ms_hold'], '.3f')} | "
                      f"{f(r['ms_moving'], '.3f')} | {f(r['zeta_first_hold'], '.3f')} | "
-                     f"{f(r['zeta_first_moving'], '.3f')} |")
+                     f"{f(r['zeta_first_moving'], '.3f')} | "
+                     f"{f(r['ms_moving_identified'], '.3f')} | "
+                     f"{f(r['ms_moving_linear_on_lines'], '.3f')} | "
+                     f"{f(r['distortion_moving'], '.2f')} | {r['guarded_modes_hz']} |")
     return lines + [""]
 
 
@@ -214,7 +254,8 @@ def run_margins(params: Params, controllers, poses, loads, out: Path, seed: int 
     files = [write_json(out / "margins.json", records),
              write_csv(out / "margins.csv", {k: [("" if r[k] is None else r[k])
                                                  for r in records] for k in MARGIN_COLUMNS})]
-    moving_rows = moving_records(params, controllers, poses, loads) if moving else []
+    moving_rows = (moving_records(params, controllers, poses, loads, seed, rms_V, progress)
+                   if moving else [])
     if moving:
         files.append(write_csv(out / "moving.csv", {k: [("" if r[k] is None else r[k])
                                                         for r in moving_rows]
