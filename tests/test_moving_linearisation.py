@@ -95,3 +95,26 @@ def test_margins_moving_writes_the_held_moving_and_identified_columns(tmp_path):
         assert float(r["ms_moving_identified"]) == pytest.approx(
             float(r["ms_moving_linear_on_lines"]), rel=0.06)
     assert "Ms moving identified" in (out / "report.md").read_text()
+
+
+def test_the_moving_point_is_found_where_the_coarse_continuation_stalls(params):
+    """On the soft plant at 2.5 s with 1000 kg the four-step continuation in the speed stalls
+    (a step crosses the valve's underlap edge); the twenty-step one finds the point, whose
+    commands are the nominal plant's within 1 % (the soft plant's compliance hardly changes
+    the steady flows)."""
+    from rnmujoco.experiments.training import variant_params
+    soft = linearize(2.5, 1000.0, variant_params(params, "soft"), moving=True)
+    nominal = linearize(2.5, 1000.0, params, moving=True)
+    assert soft.u0_V == pytest.approx(nominal.u0_V, rel=0.01)
+
+
+def test_a_moving_points_model_is_cached_with_its_friction(params):
+    """The held models of plants that differ only in the seals' dry friction are one (the
+    held model has none); the moving ones are not (the rods slide against it)."""
+    from rnmujoco.analysis.linear_loops import plant_point
+    low = params.replace("friction", coulomb_N=0.3 * params.friction.coulomb_N,
+                         breakaway_N=0.3 * params.friction.breakaway_N)
+    assert plant_point(params, "arm", (5.0, 500.0)) is plant_point(low, "arm", (5.0, 500.0))
+    a = plant_point(params, "arm", (5.0, 500.0, "moving"))
+    b = plant_point(low, "arm", (5.0, 500.0, "moving"))
+    assert a is not b and not np.allclose(a.u0_V, b.u0_V, rtol=1e-6)

@@ -251,12 +251,51 @@ def test_the_precheck_and_the_pruning_leave_the_result_unchanged(pruned_and_refe
 
 
 def test_the_kept_candidate_keeps_its_margins_on_every_plant(params, pruned_and_reference):
-    """Ms <= 2 and zeta >= 0.05 on both linear plants of the part (the low-friction plant's
-    linear model is the nominal one: it has no dry friction)."""
+    """Ms <= 2 (held and moving) and zeta >= 0.05 on both linear plants of the part: the
+    low-friction plant's held model is the nominal one (it has no dry friction), and the
+    nominal arc run stands for both, so that the moving points slide against the arc's
+    friction."""
     best = pruned_and_reference[0].parts[0].best
-    assert {(c.plant, c.variant) for c in best.checks} == {("arm", "low-friction"),
-                                                           ("arm", "soft")}
+    assert {(c.plant, c.variant) for c in best.checks} == {("arm", "nominal"), ("arm", "soft")}
     assert all(c.ms <= 2.0 and c.zeta >= 0.05 for c in best.checks)
+
+
+def test_the_moving_margins_reject_what_only_the_held_ones_pass(params):
+    """The ADRC's values of the previous tuning (held points only) keep Ms <= 2 held on the
+    nominal plant but not while moving (the clamp head's swing on its sliding pin, 0.64 Hz on
+    DE): the pre-check with the moving points rejects them, without it they pass."""
+    from rnmujoco.experiments.training import TrainingPart, TrainingRun
+    part = TrainingPart(("arm",), (TrainingRun("hold", 500.0, "low-friction", "middle"),
+                                   TrainingRun("arc", 500.0)))
+    values = {"omega_o_rad_s": 7.535, "omega_c_rad_s": 1.499, "b0_scale": 1.035,
+              "td_r0": 237.6, "active_damping_V_per_MPa": 10.6,
+              "active_damping_corner_rad_s": 0.0136}
+    checks = {}
+    for moving in (False, True):
+        ctx = U._TuneContext(params, "adrc", 0, (part,), moving_margins=moving)
+        (variant,) = U._check_variants(params, part)
+        assert variant == ("arm", "nominal")
+        checks[moving] = U._check_task(ctx, 0, values, variant[1], "arm")
+    assert checks[False].violation == 0.0 and checks[False].ms <= 2.0
+    assert checks[True].ms > 2.0 and checks[True].violation > 0.0
+    assert checks[True].zeta == checks[False].zeta           # zeta: the held points'
+
+
+def test_tune_takes_the_moving_margins(capsys):
+    """``tune --evaluate --moving-margins`` prints the pre-check's Ms over the held and the
+    moving points (the PID's largest, 1.565, is moving: the head's swing on DE at 2.5 s with
+    1000 kg); without it over the held points only (1.531)."""
+    import re
+
+    from rnmujoco.cli import main
+    ms = {}
+    for label, flag in (("moving", ["--moving-margins"]), ("held", [])):
+        assert main(["tune", "--controller", "pid", "--case", "arc", "--evaluate",
+                     "--workers", "1", *flag]) == 0
+        ms[label] = float(re.search(r"pre-check arm \S+: Ms ([0-9.]+)",
+                                    capsys.readouterr().out).group(1))
+    assert ms["moving"] == pytest.approx(1.565, abs=2e-3)
+    assert ms["held"] == pytest.approx(1.531, abs=2e-3)
 
 
 # ------------------------------------------------------------------ training sets, at scale

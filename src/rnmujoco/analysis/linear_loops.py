@@ -59,13 +59,14 @@ N_FREQ = 1500
 
 
 # ---------------------------------------------------------------- the plant, per point
-def plant_key(params: Params) -> str:
+def plant_key(params: Params, dry_friction: bool = False) -> str:
     """A hash of the plant the linear models depend on: everything but the controllers, with
-    the seals' dry friction removed (as the linearisation removes it), so that plants that
-    differ only by it share one model."""
+    the seals' dry friction removed (as the held linearisation removes it), so that plants that
+    differ only by it share one model; ``dry_friction``: kept (a moving point's model slides
+    against it)."""
     from rnmujoco.analysis.verification import without_dry_friction
-    d = {k: v for k, v in without_dry_friction(params).as_dict().items()
-         if not k.startswith("controllers.")}
+    p = params if dry_friction else without_dry_friction(params)
+    d = {k: v for k, v in p.as_dict().items() if not k.startswith("controllers.")}
     return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()
 
 
@@ -91,7 +92,8 @@ _PLANTS: dict[tuple, PlantPoint] = {}
 def plant_point(params: Params, plant: str, point) -> PlantPoint:
     """The linear plant at ``point`` (arm: (pose, load_kg); bench: (cylinder, stroke
     fraction)), cached on the plant's parameters."""
-    key = (plant_key(params), plant, point)
+    moving = plant == "arm" and len(point) > 2 and point[2] == "moving"
+    key = (plant_key(params, dry_friction=moving), plant, point)
     if key not in _PLANTS:
         _PLANTS[key] = _make_plant_point(params, plant, point)
     return _PLANTS[key]

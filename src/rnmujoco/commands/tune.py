@@ -66,6 +66,9 @@ def add_parser(sub) -> None:
     p.add_argument("--min-zeta", type=finite("min zeta", 0.0), default=MIN_ZETA,
                    help="the arm's closed-loop first-mode damping a candidate must keep "
                         "(linear model; 0: not required) (default %(default)s)")
+    p.add_argument("--moving-margins", action="store_true",
+                   help="also require Ms <= 2 at the arm's 9 moving points (the linear model "
+                        "frozen in time at the plan's speed; default: the 9 held points only)")
     p.add_argument("--seed", type=int_range("seed", 0, 2 ** 32 - 1), default=0,
                    help="optimiser and training-case seed (default %(default)s)")
     p.add_argument("--restarts", type=int_range("restarts", 1, 100), default=1,
@@ -114,7 +117,8 @@ def run(args) -> int:
     t0 = time.perf_counter()
     if args.evaluate:
         ev = evaluate(params, args.controller, args.case, args.seed, args.aggregate, workers,
-                      args.scheduler, args.start, args.min_zeta)
+                      args.scheduler, args.start, args.min_zeta,
+                      args.moving_margins)
         print(f"{label}: training cost J ({args.aggregate} over {args.case}, {args.start} "
               f"values) {ev.cost:.10g} ({time.perf_counter() - t0:.0f} s)")
         _print_parts(ev.parts, "best")
@@ -133,7 +137,7 @@ def run(args) -> int:
                   progress, restarts=args.restarts, keys=keys, aggregate=args.aggregate,
                   scheduler=args.scheduler, optimizer=args.optimizer, start=args.start,
                   precheck=not args.no_precheck, prune_factor=args.prune_factor,
-                  min_zeta=args.min_zeta)
+                  min_zeta=args.min_zeta, moving_margins=args.moving_margins)
     bar.close()
     write_text(out, params_to_toml(result))
     print(f"{label}: training cost J ({args.aggregate} over {args.case}) "

@@ -17,7 +17,15 @@ The margins as a constraint (the pre-check): before any run, the candidate's loo
 plant's linear points (:mod:`rnmujoco.analysis.linear_loops`: the arm's 9 held points, the
 bench's 6; on every plant variant of the part whose linear model differs, dry friction off)
 must keep Ms <= 2 at every cylinder and point, be stable, and on the arm keep the closed
-loop's first hydraulic mode's damping zeta >= ``min_zeta`` (0.05). A candidate that does not
+loop's first hydraulic mode's damping zeta >= ``min_zeta`` (0.05). With ``moving_margins``
+(off by default) the arm's loops must also keep Ms <= 2 at its 9 moving points (a quarter and
+half way out, half way back on the arc with 0 / 500 / 1000 kg, frozen in time at the plan's
+speed: ``linearize(..., moving=True)``, the seals sliding with the friction of the variant's
+arc runs). There only Ms is required: the clamp head's swing on its sliding pin is undamped in
+that model (its bearing friction a constant torque while it slides), and a loop that grows it
+at 0.01 1/s (a 100 s time constant against a 20 s arc) is not what the constraint is about.
+It is off by default because that undamped swing, not a sourced property of the machine, then
+decides the ADRC pair's design (docs/tuning.md). A candidate that does not pass
 is rejected without its runs: its cost is REJECTED (1 + v), v the summed violation (Ms / 2 - 1,
 1 - zeta / 0.05 where below, 1 if unstable), which tells the optimiser which way is
 feasible. Without the pre-check (``precheck=False``, the reference) every candidate is run
@@ -137,6 +145,7 @@ class _TuneContext:
     seed: int
     parts: tuple[TrainingPart, ...]
     min_zeta: float = MIN_ZETA
+    moving_margins: bool = False
 
 
 def _run_task(ctx: _TuneContext, part: int, values: dict | None, r: int):
@@ -193,18 +202,22 @@ class Check:
 def _check_task(ctx: _TuneContext, part: int, values: dict | None, variant: str,
                 plant: str) -> Check:
     """The linear pre-check of ``values`` on one plant variant."""
-    from rnmujoco.analysis.linear_loops import analyse
+    from rnmujoco.analysis.linear_loops import MOVING_POINTS, analyse
     pt = ctx.parts[part]
     p = ctx.params if values is None else with_values(ctx.params, ctx.controller, pt.plants,
                                                      values)
     p = variant_params(p, variant)
+    moving = ctx.moving_margins and plant == "arm"
     try:
         res = analyse(ctx.controller, p, plant, identify_once=True)
+        # moving: Ms only (see the module doc)
+        res_moving = analyse(ctx.controller, p, plant, MOVING_POINTS, identify_once=True) \
+            if moving else []
     except (ParameterError, np.linalg.LinAlgError):
         if values is None:
             raise
         return Check(plant, variant, math.inf, None, None, plant == "arm")
-    ms = max(max(r.ms.values()) for r in res)
+    ms = max(max(r.ms.values()) for r in [*res, *res_moving])
     zetas = [r.zeta_first for r in res if r.zeta_first is not None]
     growth = [r.growth_1_s for r in res if r.growth_1_s is not None]
     return Check(plant, variant, ms if math.isfinite(ms) else math.inf,
@@ -231,16 +244,19 @@ def _task(ctx: _TuneContext, kind: str, part: int, values, arg, plant=None):
 
 def _check_variants(params: Params, part: TrainingPart) -> list[tuple[str, str]]:
     """(plant, variant) pairs the pre-check judges a part on: each variant of the part's runs
-    whose linear model differs (the low-friction plants' are their base's: the linear model
-    has no dry friction)."""
+    whose held linear model differs (the low-friction plants' are their base's: the held
+    model has no dry friction). Of the variants that share one, a variant the part's moving
+    runs (not the hold) use stands for them: the moving points' models keep its friction."""
     from rnmujoco.analysis.linear_loops import plant_key
-    seen, out = set(), []
+    index, out = {}, []
     for r in part.runs:
         key = (r.plant, plant_key(variant_params(params, r.variant)))
-        if key not in seen:
-            seen.add(key)
-            out.append((r.plant, r.variant))
-    return out
+        if key not in index:
+            index[key] = len(out)
+            out.append((r.plant, r.variant, r.case != "hold"))
+        elif r.case != "hold" and not out[index[key]][2]:
+            out[index[key]] = (r.plant, r.variant, True)
+    return [(plant, variant) for plant, variant, _ in out]
 
 
 # ---------------------------------------------------------------- a candidate's evaluation
@@ -478,7 +494,8 @@ class TuneResult:
         return [c for p in self.parts for c in p.best.run_costs]
 
 
-def _context(params, controller, case, seed, min_zeta=MIN_ZETA) -> _TuneContext:
+def _context(params, controller, case, seed, min_zeta=MIN_ZETA,
+             moving_margins: bool = False) -> _TuneContext:
     parts = training_parts(case)
     if controller not in CONTROLLERS and len(parts) > 1:
         # a plug-in has one [plugins.<name>] table for every plant: its arm part only
@@ -486,7 +503,7 @@ def _context(params, controller, case, seed, min_zeta=MIN_ZETA) -> _TuneContext:
     for part in parts:
         for r in part.runs:
             variant_params(params, r.variant)       # a bad variant fails here, not in a task
-    return _TuneContext(params, controller, seed, parts, min_zeta)
+    return _TuneContext(params, controller, seed, parts, min_zeta, moving_margins)
 
 
 def _start_values(params: Params, controller: str, part: TrainingPart, space, start: str,
@@ -587,7 +604,7 @@ def tune(params: Params, controller: str, budget: int = 120, case: str = "arc-lo
          keys: list[str] | None = None, aggregate: str = "mean",
          scheduler: str | None = None, optimizer: str = DEFAULT_OPTIMIZER,
          start: str = "current", precheck: bool = True, prune_factor: float = PRUNE_FACTOR,
-         min_zeta: float = MIN_ZETA) -> TuneResult:
+         min_zeta: float = MIN_ZETA, moving_margins: bool = False) -> TuneResult:
     """Tune ``controller`` on training set ``case`` (module doc): per part, ``restarts``
     independent runs of ``optimizer`` (seeds seed, seed + 1, ...; the training case keeps
     ``seed``) of exactly ``budget`` evaluations each, the best kept. Every task runs on
@@ -595,7 +612,7 @@ def tune(params: Params, controller: str, budget: int = 120, case: str = "arc-lo
     result is the same wherever the tasks ran. ``progress(n)`` gets the evaluations done so
     far (over all parts and restarts)."""
     _check_options(budget, restarts, aggregate, optimizer, prune_factor)
-    ctx = _context(params, controller, case, seed, min_zeta)
+    ctx = _context(params, controller, case, seed, min_zeta, moving_margins)
     spaces = [_part_space(params, controller, part, keys) for part in ctx.parts]
     starts = [_start_values(params, controller, part, space, start, softest)
               for part, (space, softest) in zip(ctx.parts, spaces)]
@@ -715,13 +732,14 @@ class Evaluation:
 
 def evaluate(params: Params, controller: str, case: str = "arc-loads", seed: int = 0,
              aggregate: str = "mean", workers: int = 1, scheduler: str | None = None,
-             start: str = "current", min_zeta: float = MIN_ZETA) -> Evaluation:
+             start: str = "current", min_zeta: float = MIN_ZETA,
+             moving_margins: bool = False) -> Evaluation:
     """The training cost of ``params`` (``start`` "physics": of the physics-based values) on
     ``case`` without optimising: per part its runs' costs and terms and its pre-check."""
     if aggregate not in AGGREGATES:
         raise UserError(f"--aggregate {aggregate!r} is not allowed; allowed: "
                         f"{', '.join(AGGREGATES)}")
-    ctx = _context(params, controller, case, seed, min_zeta)
+    ctx = _context(params, controller, case, seed, min_zeta, moving_margins)
     pool = make_pool(_task, ctx, workers, scheduler)
     parts = []
     try:

@@ -144,8 +144,10 @@ def moving_equilibrium(plant, qvel: np.ndarray, qacc: np.ndarray,
                         tol)
 
 
-#: the speed fractions the moving point's solve goes through
+#: the speed fractions the moving point's solve goes through; where those stall (the soft
+#: plant at 2.5 s with 1000 kg: a step crosses the underlap's edge), the finer ones
 MOVING_CONTINUATION = (0.25, 0.5, 0.75, 1.0)
+MOVING_CONTINUATION_FINE = tuple(k / 20 for k in range(1, 21))
 
 
 def _moving_forces(plant, qvel, qacc) -> np.ndarray:
@@ -177,7 +179,7 @@ def _equilibrium(plant, motion, tol: float) -> np.ndarray:
     fractions = (1.0,) if motion is None else MOVING_CONTINUATION
     forces = {}
     if motion is not None:
-        for fr in fractions:
+        for fr in sorted({*MOVING_CONTINUATION, *MOVING_CONTINUATION_FINE}):
             forces[fr] = _moving_forces(plant, fr * motion[0], fr * fr * motion[1])
         d.qvel[:] = motion[0]
         mujoco.mj_forward(plant.m, d)
@@ -221,20 +223,27 @@ def _equilibrium(plant, motion, tol: float) -> np.ndarray:
             raise RuntimeError(f"the counterbalance-held state is not at rest (residual "
                                f"{np.max(np.abs(res)):.2e})")
         return np.zeros(nc)
-    z0 = np.zeros(nc * (nh + 1))
-    if motion is not None and motion[2] is not None:
-        # start from the caller's guess (the feed-forward command of the rods' speed): Newton
-        # from the null command stalls at the underlap's edge, where the flow gain halves
-        z0[nc * nh:] = fractions[0] * np.asarray(motion[2], float) / u_scale
     nv = parts.nv
-    for fr in fractions:
-        stage["x"] = np.concatenate([x_full[:nv], fr * x_full[nv:]])
-        stage["force"] = forces.get(fr, force)
-        sol = root(residual, z0, method="hybr", tol=tol)
+
+    def solve(fractions):
+        z0 = np.zeros(nc * (nh + 1))
+        if motion is not None and motion[2] is not None:
+            # start from the caller's guess (the feed-forward command of the rods' speed):
+            # Newton from the null command stalls at the underlap's edge (the flow gain halves)
+            z0[nc * nh:] = fractions[0] * np.asarray(motion[2], float) / u_scale
+        for fr in fractions:
+            stage["x"] = np.concatenate([x_full[:nv], fr * x_full[nv:]])
+            stage["force"] = forces.get(fr, force)
+            sol = root(residual, z0, method="hybr", tol=tol)
+            parts.restore(saved)
+            z0 = sol.x
+        res = residual(sol.x)
         parts.restore(saved)
-        z0 = sol.x
-    res = residual(sol.x)
-    parts.restore(saved)
+        return sol, res
+
+    sol, res = solve(fractions)
+    if motion is not None and not np.all(np.abs(res) < 1e-6):
+        sol, res = solve(MOVING_CONTINUATION_FINE)
     if not np.all(np.abs(res) < 1e-6):
         raise RuntimeError(f"no {'holding' if motion is None else 'moving'} equilibrium found "
                            "at this pose (residual "
