@@ -245,16 +245,9 @@ def _arm_step(params, name, step_m=0.02, seconds=20.0, load_kg=500.0):
 SETTLE_BAND_MM, STILL_MM_S = 0.5, 0.5
 
 
-# the shipped fuzzy PID's bench tuning (docs/tuning.md) keeps moving after the step: the rod's
-# RMS speed over the last 2 s is 0.85 mm/s (its error stays inside the band). The bench part's
-# cost has no term for motion after settling (the oscillation term is the arc's), so the
-# tuning did not see it; a known defect, reported in docs/results.md, not a relaxed bound
-BENCH_STEP_KNOWN = {"fuzzy-pid": "the tuned bench fuzzy PID keeps moving at 0.85 mm/s RMS"}
-
-
-@pytest.mark.parametrize("name", [
-    pytest.param(n, marks=pytest.mark.xfail(reason=BENCH_STEP_KNOWN[n], strict=True))
-    if n in BENCH_STEP_KNOWN else n for n in CONTROLLERS])
+# (the previous round's fuzzy PID bench tuning kept moving at 0.85 mm/s RMS after the step;
+# the bench part's cost has no term for it, so this test is what checks it)
+@pytest.mark.parametrize("name", list(CONTROLLERS))
 def test_bench_step_settles_without_sustained_oscillation(params, name):
     rec, _ = _bench_step(params, name)
     d = rec.data["AC"]
