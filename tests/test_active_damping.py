@@ -150,8 +150,8 @@ def test_the_linear_margins_match_the_closed_loop_identification(params):
     multisine identified in the simulated closed loop (analysis.loop_response), per
     cylinder; a plug-in's identified controller response gives the same Ms as the built-in's
     exact law. (With gain_model = "load", b switched by the command's direction, the linear
-    law about the holding state misses the switch: the shipped ADRC's DE 1.40 linear against
-    1.46 identified; docs/analysis.md.)"""
+    law about the holding state misses the switch: an earlier tuning's ADRC had DE 1.40
+    linear against 1.46 identified; docs/results.md.)"""
     from rnmujoco.analysis.linear_loops import analyse
     from rnmujoco.analysis.loop_response import measure_loop
     from rnmujoco.experiments.search_space import rule_start

@@ -26,14 +26,15 @@ __all__ = ["MARGIN_COLUMNS", "MOVING_COLUMNS", "MOVING_POSES", "parse_poses", "p
            "plant_label", "margin_records", "moving_records", "run_margins", "QUICK"]
 
 #: the columns of moving.csv: per controller, cylinder, pose and load, the linear loops held
-#: and moving (Ms, the closed loop's first-mode damping and frequency, stable or not), and the
-#: loop identified in simulation while moving (:mod:`rnmujoco.analysis.moving_response`): its
-#: Ms over the window's lines, the linear model's over the same lines, where it peaks, the
-#: distortion and status, the lightly damped modes whose lines were left quiet
+#: and moving (Ms and where it peaks, the closed loop's first-mode damping and frequency, stable
+#: or not), and the loop identified in simulation while moving
+#: (:mod:`rnmujoco.analysis.moving_response`): its Ms over the window's lines, the linear
+#: model's over the same lines, where it peaks, the distortion and status, the lightly damped
+#: modes whose lines were left quiet
 MOVING_COLUMNS = ("controller", "cylinder", "pose", "load_kg", "rod_velocity_mm_s",
                   "ms_hold", "ms_moving", "zeta_first_hold", "zeta_first_moving",
                   "omega_first_hold_rad_s", "omega_first_moving_rad_s", "stable_hold",
-                  "stable_moving", "ms_moving_identified", "ms_moving_linear_on_lines",
+                  "stable_moving", "ms_hz_hold", "ms_hz_moving", "ms_moving_identified", "ms_moving_linear_on_lines",
                   "ms_hz_moving_identified", "distortion_moving", "status_moving",
                   "guarded_modes_hz")
 #: the poses --moving takes by default: a quarter and half way out, half way back (s on the
@@ -206,6 +207,7 @@ def moving_records(params: Params, controllers, poses, loads, seed: int = 0,
                     "omega_first_hold_rad_s": _finite(h.omega_first_rad_s),
                     "omega_first_moving_rad_s": _finite(m.omega_first_rad_s),
                     "stable_hold": h.stable, "stable_moving": m.stable,
+                    "ms_hz_hold": _finite(h.ms_hz[c]), "ms_hz_moving": _finite(m.ms_hz[c]),
                     "ms_moving_identified": _finite(r.margins.ms) if r else None,
                     "ms_moving_linear_on_lines":
                         ms_on_lines(linear_on_lines(m, c, r.freq_hz)) if r else None,
