@@ -72,25 +72,31 @@ def test_the_loop_identified_while_moving_agrees_with_the_frozen_time_model(para
         assert r.info["method"] == "moving" and np.all(np.isfinite(r.L))
         assert any(0.5 < f < 0.8 for f in r.info["guarded_modes_hz"])
         assert not np.any(np.abs(r.freq_hz - 0.64) < 0.1)
-        assert r.margins.ms == pytest.approx(ms_on_lines(linear_on_lines(lin, c, r.freq_hz)),
-                                             rel=0.06)
+        assert ms_on_lines(r.L) == pytest.approx(
+            ms_on_lines(linear_on_lines(lin, c, r.freq_hz)), rel=0.06)
         assert 10.0 < r.info["rod_speed_mm_s"] < 40.0
 
 
 def test_margins_moving_writes_the_held_moving_and_identified_columns(tmp_path):
     """``margins --moving`` writes moving.csv with every column of MOVING_COLUMNS filled
-    for a pose where the rods move, and its report section."""
+    for a pose where the rods move, and its report section; at the arc's start no window
+    fits (the plan at rest): the linear columns are filled, the identified ones empty and its
+    status says why."""
     import csv
 
     from rnmujoco.cli import main
     from rnmujoco.experiments.margins import MOVING_COLUMNS
     out = tmp_path / "m"
-    assert main(["margins", "--controllers", "pid", "--poses", "5", "--load-kg", "500",
+    assert main(["margins", "--controllers", "pid", "--poses", "start,5", "--load-kg", "500",
                  "--moving", "--no-plots", "--out", str(out)]) == 0
     rows = list(csv.DictReader(open(out / "moving.csv")))
-    assert [r["cylinder"] for r in rows] == ["AC", "DE"]
+    assert [(r["pose"], r["cylinder"]) for r in rows] == [("start", "AC"), ("start", "DE"),
+                                                          ("t=5s", "AC"), ("t=5s", "DE")]
     assert tuple(rows[0]) == MOVING_COLUMNS
-    for r in rows:
+    for r in rows[:2]:
+        assert r["status_moving"] == "no window" and r["ms_moving_identified"] == ""
+        assert r["ms_moving"] != ""
+    for r in rows[2:]:
         assert all(r[k] != "" for k in MOVING_COLUMNS)
         assert float(r["ms_moving_identified"]) == pytest.approx(
             float(r["ms_moving_linear_on_lines"]), rel=0.06)
@@ -102,7 +108,11 @@ def test_the_moving_point_is_found_where_the_coarse_continuation_stalls(params):
     (a step crosses the valve's underlap edge); the twenty-step one finds the point, whose
     commands are the nominal plant's within 1 % (the soft plant's compliance hardly changes
     the steady flows)."""
+    import rnmujoco.simulation.equilibrium as eq
     from rnmujoco.experiments.training import variant_params
+    with pytest.MonkeyPatch.context() as mp, pytest.raises(RuntimeError, match="no moving"):
+        mp.setattr(eq, "MOVING_CONTINUATION_FINE", eq.MOVING_CONTINUATION)   # no retry
+        linearize(2.5, 1000.0, variant_params(params, "soft"), moving=True)
     soft = linearize(2.5, 1000.0, variant_params(params, "soft"), moving=True)
     nominal = linearize(2.5, 1000.0, params, moving=True)
     assert soft.u0_V == pytest.approx(nominal.u0_V, rel=0.01)

@@ -251,10 +251,10 @@ def test_the_precheck_and_the_pruning_leave_the_result_unchanged(pruned_and_refe
 
 
 def test_the_kept_candidate_keeps_its_margins_on_every_plant(params, pruned_and_reference):
-    """Ms <= 2 (held and moving) and zeta >= 0.05 on both linear plants of the part: the
+    """Ms <= 2 and zeta >= 0.05 (held points) on both linear plants of the part: the
     low-friction plant's held model is the nominal one (it has no dry friction), and the
-    nominal arc run stands for both, so that the moving points slide against the arc's
-    friction."""
+    nominal arc run stands for both (with --moving-margins its moving points slide against
+    the arc's friction)."""
     best = pruned_and_reference[0].parts[0].best
     assert {(c.plant, c.variant) for c in best.checks} == {("arm", "nominal"), ("arm", "soft")}
     assert all(c.ms <= 2.0 and c.zeta >= 0.05 for c in best.checks)

@@ -48,7 +48,8 @@ from rnmujoco.analysis.verification import without_dry_friction
 from rnmujoco.errors import UserError
 from rnmujoco.params import Params
 
-__all__ = ["measure_moving_loop", "linear_on_lines", "ms_on_lines", "MOVING_PERIOD_S",
+__all__ = ["measure_moving_loop", "linear_on_lines", "ms_on_lines", "window_fits",
+           "MOVING_PERIOD_S",
            "MOVING_BAND_HZ", "MOVING_SETTLE_S", "MODE_GUARD_HZ", "LIGHT_ZETA"]
 
 #: the window [s]: one period of the multisine, centred on the point's time
@@ -62,6 +63,14 @@ MOVING_SETTLE_S = 1.0
 LIGHT_ZETA = 0.05
 #: ... and no line within this distance of it is excited [Hz]
 MODE_GUARD_HZ = 0.15
+
+
+def window_fits(t_s: float, period_s: float = MOVING_PERIOD_S) -> bool:
+    """Whether a window of ``period_s`` centred on ``t_s`` lies inside the planned arc (its
+    first and last half window do not: there the plan is at or near rest)."""
+    from rnmujoco.control.trajectory import plan_arc
+    end = plan_arc(round_trip=True).end_time_s
+    return 0.5 * period_s <= t_s <= end - 0.5 * period_s + 1e-9
 
 
 def _window(t_s: float, period_s: float, settle_s: float, end_s: float, dt: float):

@@ -70,7 +70,8 @@ def run(args) -> int:
     from rnmujoco._preload import preload
     # the margins (python-control) and the plots (matplotlib) load while the loops simulate
     preload("control", *(() if args.no_plots else ("matplotlib.pyplot",)))
-    bar = progress_bar(len(controllers) * len(poses) * len(loads), "margins")
+    bar = progress_bar(len(controllers) * len(poses) * len(loads) * (2 if args.moving else 1),
+                       "margins")
     log = []
 
     def progress(label):
@@ -96,7 +97,9 @@ def run(args) -> int:
                   f"{r['status']}")
     failed = [f"{r['controller']} {r['cylinder']} {r['pose']} {r['load_kg']:g} kg: diverged"
               for r in recs if r["status"] == "diverged"]
+    failed += [f"{r['controller']} {r['cylinder']} {r['pose']} {r['load_kg']:g} kg moving: "
+               "diverged" for r in summary["moving"] if r["status_moving"] == "diverged"]
     if failed or log:       # a run that stopped (a plug-in that raised, a diverging loop)
         warn(f"{len(failed)} measurement(s) diverged (their rows say so):", *failed,
              *(one_line(line)[:200] for line in log))
-    return 3 if any(r["status"] == "diverged" for r in recs) else 0
+    return 3 if failed else 0

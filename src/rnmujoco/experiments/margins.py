@@ -177,6 +177,7 @@ def moving_records(params: Params, controllers, poses, loads, seed: int = 0,
         linear_on_lines,
         measure_moving_loop,
         ms_on_lines,
+        window_fits,
     )
     from rnmujoco.control.trajectory import plan_arc
     plan = plan_arc(round_trip=True)
@@ -188,16 +189,17 @@ def moving_records(params: Params, controllers, poses, loads, seed: int = 0,
         a_move = analyse(choice.spec or choice.label, params, "arm", moving, keep_response=True)
         for (pose, kg), h, m in zip(held, a_hold, a_move):
             t = np.array([arc_pose_s(pose)])
-            try:
-                ident = measure_moving_loop(choice, float(t[0]), kg, params, seed=seed,
-                                            rms_V=rms_V)
+            label = f"{choice.label} {pose_label(pose)} {kg:g} kg moving"
+            try:     # None: no window fits there (the plan at or near rest)
+                ident = (measure_moving_loop(choice, float(t[0]), kg, params, seed=seed,
+                                             rms_V=rms_V) if window_fits(float(t[0])) else None)
             except DivergenceError as exc:
                 ident = {}
-                if progress:
-                    progress(f"{choice.label} {pose_label(pose)} {kg:g} kg moving: diverged: "
-                             f"{exc}")
+                label += f": diverged: {exc}"
+            if progress:
+                progress(label)
             for c in h.cylinders:
-                r = ident.get(c)
+                r = ident.get(c) if ident else None
                 v = float(plan.rod_m(c, t, 1)[0]) * 1e3
                 out.append({
                     "controller": choice.label, "cylinder": c, "pose": pose_label(pose),
@@ -208,12 +210,15 @@ def moving_records(params: Params, controllers, poses, loads, seed: int = 0,
                     "omega_first_moving_rad_s": _finite(m.omega_first_rad_s),
                     "stable_hold": h.stable, "stable_moving": m.stable,
                     "ms_hz_hold": _finite(h.ms_hz[c]), "ms_hz_moving": _finite(m.ms_hz[c]),
-                    "ms_moving_identified": _finite(r.margins.ms) if r else None,
+                    # both on the measured lines (no interpolation between them)
+                    "ms_moving_identified": _finite(ms_on_lines(r.L)) if r else None,
                     "ms_moving_linear_on_lines":
-                        ms_on_lines(linear_on_lines(m, c, r.freq_hz)) if r else None,
-                    "ms_hz_moving_identified": _finite(r.margins.ms_hz) if r else None,
+                        _finite(ms_on_lines(linear_on_lines(m, c, r.freq_hz))) if r else None,
+                    "ms_hz_moving_identified":
+                        _finite(r.freq_hz[np.argmax(np.abs(1 / (1 + r.L)))]) if r else None,
                     "distortion_moving": _finite(r.distortion) if r else None,
-                    "status_moving": r.status if r else "diverged",
+                    "status_moving": (r.status if r else "diverged" if ident is not None
+                                      else "no window"),
                     "guarded_modes_hz": (" ".join(f"{x:.2f}" for x in
                                                   r.info["guarded_modes_hz"]) if r else "")})
             m.freq_hz = m.L = None          # the responses are not kept beyond their rows

@@ -460,6 +460,8 @@ class TuneResult:
     aggregate: str = "mean"
     optimizer: str = DEFAULT_OPTIMIZER
     start_kind: str = "current"
+    min_zeta: float = MIN_ZETA
+    moving_margins: bool = False
 
     @property
     def start_cost(self) -> float:
@@ -644,7 +646,7 @@ def tune(params: Params, controller: str, budget: int = 120, case: str = "arc-lo
         raise
     pool.close()
     return TuneResult(controller, case, seed, budget, results, tuned, restarts, aggregate,
-                      optimizer, start)
+                      optimizer, start, min_zeta, moving_margins)
 
 
 def _tune_part(pool, ctx, i, space, start_values, start_point, budget, restarts, seed,
@@ -789,7 +791,9 @@ def params_to_toml(result: TuneResult) -> str:
         f"--budget {result.budget} --seed {result.seed} --optimizer {result.optimizer} "
         f"--start {result.start_kind}"
         + (f" --restarts {result.restarts}" if result.restarts > 1 else "")
-        + (f" --aggregate {result.aggregate}" if result.aggregate != "mean" else ""),
+        + (f" --aggregate {result.aggregate}" if result.aggregate != "mean" else "")
+        + (f" --min-zeta {result.min_zeta:g}" if result.min_zeta != MIN_ZETA else "")
+        + (" --moving-margins" if result.moving_margins else ""),
     ]
     for part in result.parts:
         name = "+".join(part.plants)
