@@ -102,10 +102,13 @@ class Injection:
 
 def multisine(cylinders, dt_s: float, band_hz=DEFAULT_BAND_HZ, period_s: float = DEFAULT_PERIOD_S,
               settle_s: float = DEFAULT_SETTLE_S, periods: int = DEFAULT_PERIODS,
-              rms_V: float = DEFAULT_RMS_V, seed: int = 0) -> Injection:
+              rms_V: float = DEFAULT_RMS_V, seed: int = 0, avoid_hz=(),
+              guard_hz: float = 0.0) -> Injection:
     """Random-phase multisines (equal amplitudes, phases uniform from ``seed``) on the lines
     k / period_s inside ``band_hz``: of every len(cylinders) + 1 consecutive lines one goes to
-    each cylinder and one stays quiet. Each cylinder's signal has ``rms_V`` RMS."""
+    each cylinder and one stays quiet. Each cylinder's signal has ``rms_V`` RMS. A cylinder's
+    line closer than ``guard_hz`` to one of ``avoid_hz`` is left unexcited (a lightly damped
+    mode's ringing would swamp it)."""
     lo, hi = (float(b) for b in band_hz)
     n_p = int(round(period_s / dt_s))
     nyquist = 0.5 / dt_s
@@ -127,8 +130,15 @@ def multisine(cylinders, dt_s: float, band_hz=DEFAULT_BAND_HZ, period_s: float =
     # periodic steady state when the analysed periods start
     idx = (np.arange(n) - start) % n_p
     signals, lines = {}, {}
+    avoid = np.asarray(list(avoid_hz), float)
     for j, c in enumerate(cylinders):
         k = k_all[j::step]
+        if len(avoid):
+            k = k[np.min(np.abs(k[:, None] / period_s - avoid[None, :]), axis=1) >= guard_hz]
+        if len(k) < 2:
+            raise UserError(f"identification band {lo:g}-{hi:g} Hz leaves {c} {len(k)} line(s) "
+                            f"away from the modes at {', '.join(f'{a:.2f}' for a in avoid)} Hz; "
+                            "allowed: a band that leaves at least 2")
         spectrum = np.zeros(n_p // 2 + 1, dtype=complex)
         amp = rms_V * math.sqrt(2.0 / len(k))
         spectrum[k] = amp * np.exp(1j * rng.uniform(0.0, 2.0 * math.pi, len(k))) * n_p / 2.0

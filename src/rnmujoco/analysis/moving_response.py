@@ -42,15 +42,20 @@ import math
 
 import numpy as np
 
-from rnmujoco.analysis.loop_response import DEFAULT_RMS_V, MAX_DISTORTION, LoopResponse, _dry
+from rnmujoco.analysis.loop_response import (
+    DEFAULT_RMS_V,
+    MAX_DISTORTION,
+    LoopResponse,
+    _dry,
+    multisine,
+)
 from rnmujoco.analysis.margins import loop_margins
 from rnmujoco.analysis.verification import without_dry_friction
 from rnmujoco.errors import UserError
 from rnmujoco.params import Params
 
 __all__ = ["measure_moving_loop", "linear_on_lines", "ms_on_lines", "window_fits",
-           "MOVING_PERIOD_S",
-           "MOVING_BAND_HZ", "MOVING_SETTLE_S", "MODE_GUARD_HZ", "LIGHT_ZETA"]
+           "MOVING_PERIOD_S", "MOVING_BAND_HZ", "MOVING_SETTLE_S", "MODE_GUARD_HZ", "LIGHT_ZETA"]
 
 #: the window [s]: one period of the multisine, centred on the point's time
 MOVING_PERIOD_S = 3.0
@@ -68,20 +73,23 @@ MODE_GUARD_HZ = 0.15
 def window_fits(t_s: float, period_s: float = MOVING_PERIOD_S) -> bool:
     """Whether a window of ``period_s`` centred on ``t_s`` lies inside the planned arc (its
     first and last half window do not: there the plan is at or near rest)."""
+    return 0.5 * period_s <= t_s <= _arc_end_s() - 0.5 * period_s + 1e-9
+
+
+def _arc_end_s() -> float:
     from rnmujoco.control.trajectory import plan_arc
-    end = plan_arc(round_trip=True).end_time_s
-    return 0.5 * period_s <= t_s <= end - 0.5 * period_s + 1e-9
+    return plan_arc(round_trip=True).end_time_s
 
 
-def _window(t_s: float, period_s: float, settle_s: float, end_s: float, dt: float):
+def _window(t_s: float, period_s: float, settle_s: float, dt: float):
     """(first tick of the injection, first tick of the window) for a window centred on
     ``t_s``."""
-    start_s = t_s - 0.5 * period_s
-    if start_s < 0.0 or t_s + 0.5 * period_s > end_s + 1e-9:
+    if not window_fits(t_s, period_s):
+        end = _arc_end_s()
         raise UserError(f"moving point t = {t_s:g} s is not allowed with a {period_s:g} s "
-                        f"window; allowed: {0.5 * period_s:g} to {end_s - 0.5 * period_s:g} s "
+                        f"window; allowed: {0.5 * period_s:g} to {end - 0.5 * period_s:g} s "
                         "on the arc")
-    w0 = int(round(start_s / dt))
+    w0 = int(round((t_s - 0.5 * period_s) / dt))
     return max(0, w0 - int(round(settle_s / dt))), w0
 
 
@@ -93,20 +101,6 @@ def light_modes(params: Params, t_s: float, load_kg: float, hi_hz: float) -> lis
     s = np.log(np.linalg.eigvals(m.A).astype(complex)) / m.dt_s
     return [complex(x) for x in s if x.imag > 1e-6 and abs(x) < 2 * math.pi * hi_hz
             and -x.real / abs(x) < LIGHT_ZETA]
-
-
-def _lines(period_s: float, band_hz, modes, cylinders):
-    """Each cylinder's excited lines (of every len(cylinders) + 1 one each, one quiet), none
-    within :data:`MODE_GUARD_HZ` of a mode, and the quiet ones."""
-    lo, hi = band_hz
-    k = np.arange(int(math.ceil(lo * period_s - 1e-9)), int(math.floor(hi * period_s + 1e-9)) + 1)
-    k = k[k >= 1]
-    step = len(cylinders) + 1
-    guarded = np.zeros(len(k), bool)
-    for s in modes:
-        guarded |= np.abs(k / period_s - s.imag / (2 * math.pi)) < MODE_GUARD_HZ
-    lines = {c: k[j::step][~guarded[j::step]] for j, c in enumerate(cylinders)}
-    return lines, k[len(cylinders)::step]
 
 
 def _fit(x: np.ndarray, basis: np.ndarray, n_trend: int, lines: np.ndarray):
@@ -142,25 +136,15 @@ def measure_moving_loop(controller, t_s: float, load_kg: float | None = None,
     p = params if dry_friction else without_dry_friction(params)
     kg = params.arm.clamp_head_load_kg if load_kg is None else float(load_kg)
     dt = p.simulation.control_period_s
-    whole = arc(None, dt, 0, kg)
-    tick0, w0 = _window(float(t_s), period_s, settle_s, whole.duration_s, dt)
-    n_p = int(round(period_s / dt))
-    n = w0 + n_p
+    tick0, w0 = _window(float(t_s), period_s, settle_s, dt)
     modes = light_modes(p, float(t_s), kg, band_hz[1])
-    lines, quiet = _lines(period_s, band_hz, modes, CYLINDERS)
-    if any(len(v) < 2 for v in lines.values()):
-        raise UserError(f"identification band {band_hz[0]:g}-{band_hz[1]:g} Hz over a "
-                        f"{period_s:g} s window is not allowed; allowed: at least 6 lines")
-    rng = np.random.default_rng(seed)
-    phase = 2 * math.pi * (np.arange(n) - w0) / n_p       # periodic over the window
-    kick = {}
-    for c in CYLINDERS:
-        k = lines[c]
-        sig = (rms_V * math.sqrt(2.0 / len(k))
-               * np.cos(np.outer(phase, k) + rng.uniform(0.0, 2 * math.pi, len(k)))).sum(axis=1)
-        sig[:tick0] = 0.0                                  # nothing added before the settling
-        kick[c] = sig
-    sc = first_seconds(whole, (n - 1) * dt)
+    # one period, periodic over the window (its first tick the window's)
+    inj = multisine(CYLINDERS, dt, band_hz, period_s, w0 * dt, 1, rms_V, seed,
+                    avoid_hz=[s.imag / (2 * math.pi) for s in modes], guard_hz=MODE_GUARD_HZ)
+    n_p, n, lines, quiet = inj.period_ticks, inj.n_ticks, inj.lines, inj.quiet
+    off = np.arange(n) < tick0                             # nothing added before the settling
+    kick = {c: np.where(off, 0.0, inj.signals[c]) for c in CYLINDERS}
+    sc = first_seconds(arc(None, dt, 0, kg), (n - 1) * dt)
     choice = resolve_controller(controller)
     base = run_loop(make_loop(dataclasses.replace(
         sc, valve_kick_V={c: np.zeros(n) for c in CYLINDERS}), choice, p))
@@ -191,7 +175,7 @@ def measure_moving_loop(controller, t_s: float, load_kg: float | None = None,
         q = quiet[quiet < n_p // 2]
         level = float(np.abs(np.fft.rfft(resid)[q]).max() * 2.0 / n_p
                       / (rms_V * math.sqrt(2.0 / len(k)))) if len(q) else 0.0
-        f = k / period_s
+        f = inj.freq_hz(c)
         r = LoopResponse(c, f, L, L[None, :], dt, loop_margins(f, L), level,
                          "ok" if level <= MAX_DISTORTION else "distorted", info=dict(info))
         r.info["rod_speed_mm_s"] = float(np.mean(np.abs(np.diff(
