@@ -184,12 +184,37 @@ def test_every_controller_gets_exactly_the_budget(budget):
         assert pop >= 4 and budget % pop == 0 and budget // pop >= 1
 
 
-@pytest.mark.parametrize("optimizer", ["cma", "de"])
+@pytest.mark.parametrize("optimizer", ["cma", "lq-cma", "de"])
 def test_equal_evaluations_for_different_dimensions(params, optimizer):
     # the PID's and the fuzzy PID's spaces differ in size: the same count of candidates
     for name in ("pid", "fuzzy-pid"):
-        assert tune(params, name, budget=10, case="square", optimizer=optimizer).evaluations \
-            == 10
+        r = tune(params, name, budget=10, case="square", optimizer=optimizer)
+        assert r.evaluations == 10
+        assert r.parts[0].history[0][-1][0] == 10     # ... and that many were evaluated
+
+
+def test_the_surrogate_finds_more_of_a_quadratic_from_the_same_runs():
+    """lq-CMA-ES against CMA-ES on an 8-D ellipsoid (axis scales 1 to 1000) in the unit box,
+    120 runs each from the centre, four seeds: the excess over the minimum the search ends at,
+    mean over seeds (measured 0.45 against 1.74)."""
+    from rnmujoco.experiments.optimisers import run_cma
+    n = 8
+    centre, scale = np.linspace(0.3, 0.7, n), 10.0 ** np.linspace(0, 3, n)
+    excess = {}
+    for surrogate in (False, True):
+        found = []
+        for seed in range(4):
+            seen = []
+
+            def f(xs, mu):
+                out = [1.0 + float(np.sum(scale * (np.asarray(x) - centre) ** 2)) for x in xs]
+                seen.extend(out)
+                return out
+            assert run_cma(f, np.full(n, 0.5), [(0.0, 1.0)] * n, [], 120, seed,
+                           surrogate=surrogate) == 120 == len(seen)
+            found.append(min(seen) - 1.0)
+        excess[surrogate] = float(np.mean(found))
+    assert excess[True] < 0.5 * excess[False]
 
 
 def test_the_physics_start_is_the_designs_and_the_published_forms_have_none(params,
@@ -403,6 +428,11 @@ def test_worker_processes_give_the_serial_result(serial_restarts, params):
     # two restarts side by side on two processes: every (candidate, run) a task
     par = tune(params, "pid", budget=10, case="square", seed=5, workers=2, restarts=2)
     assert _same(par, serial_restarts)
+
+
+def test_the_surrogate_on_worker_processes_gives_the_serial_result(params):
+    kw = dict(budget=10, case="square", seed=5, restarts=2, optimizer="lq-cma")
+    assert _same(tune(params, "pid", workers=2, **kw), tune(params, "pid", workers=1, **kw))
 
 
 def test_a_dask_cluster_gives_the_serial_result(params, monkeypatch):

@@ -14,6 +14,14 @@ divides it, budget / population generations, no early stop.
   only the best mu of a generation, in their order, move the search: the pruning (tuning.py)
   completes any candidate it stopped that could be among them, and the path is then the
   one without pruning. Each restart draws from its own seeded numpy Generator.
+* ``lq-cma``: the same CMA-ES with pycma's linear-quadratic global surrogate (lq-CMA-ES,
+  Hansen 2019, ``cma.fitness_models.SurrogatePopulation``): each generation is ranked by a
+  model fitted to the candidates run so far (linear, then diagonal, then full quadratic in
+  the unit coordinates, weighted by rank), and only as many candidates are run, best-ranked
+  first, as it takes the model's ranking of the run ones to agree with theirs (Kendall's
+  tau); the others get the model's value. The budget counts the candidates run, so a
+  generation costs 1 to lambda of it and the search gets more generations from the same
+  runs. Candidates are run one at a time (the model picks the next), so no pruning.
 * ``de``: scipy's differential_evolution, a seeded Latin-hypercube population with the start
   in slot 0, the population the divisor of the budget nearest 20 (at least 5), the
   generation handed over at once (``updating="deferred"``), no polishing.
@@ -35,7 +43,7 @@ from rnmujoco.errors import UserError
 __all__ = ["OPTIMISERS", "population_for", "cma_population_for", "run_cma", "run_de",
            "CMA_SIGMA0", "CHOICE_MIN_STD"]
 
-OPTIMISERS = ("cma", "de")
+OPTIMISERS = ("cma", "lq-cma", "de")
 POPULATION = 20                   # DE
 CMA_SIGMA0 = 0.2                  # unit coordinates: a fifth of every range
 CHOICE_STD = 0.35                 # a switch's starting standard deviation (coordinate units)
@@ -70,14 +78,21 @@ def cma_population_for(budget: int, dimension: int) -> int:
 RESAMPLE_ROUNDS = 10
 
 
+class _BudgetSpent(Exception):
+    """lq-CMA-ES asked for a run beyond the budget: the search ends there."""
+
+
 def run_cma(evaluate: Callable, x0, bounds, choices: list[int], budget: int, seed: int,
-            feasible: Callable | None = None):
+            feasible: Callable | None = None, surrogate: bool = False):
     """One CMA-ES run of exactly ``budget`` evaluations from ``x0`` (module doc); with
     ``feasible(xs) -> [bool]`` (the cheap pre-check), a sample that fails it is replaced by a
     new one from the same distribution, up to RESAMPLE_ROUNDS times (the resampling of
     infeasible solutions, the constraint handling for a known, cheap constraint: the
-    generation the update sees lies in the feasible set, as a truncated Gaussian)."""
+    generation the update sees lies in the feasible set, as a truncated Gaussian). With
+    ``surrogate`` the lq-CMA-ES of the module doc: ``budget`` candidates run, the
+    generations as many as they last. Returns the number of candidates run."""
     import cma
+    import cma.fitness_models
     n = len(x0)
     lam = cma_population_for(budget, n)
     rng = np.random.default_rng(seed)
@@ -93,8 +108,29 @@ def run_cma(evaluate: Callable, x0, bounds, choices: list[int], budget: int, see
     es = cma.CMAEvolutionStrategy(list(np.clip(x0, [b[0] for b in bounds],
                                                [b[1] for b in bounds])), CMA_SIGMA0, opts)
     mu = int(es.sp.weights.mu)
-    for _ in range(budget // lam):
+    spent = [0]
+
+    def one(x):                       # a true evaluation for the surrogate, within the budget
+        if spent[0] >= budget:
+            raise _BudgetSpent
+        spent[0] += 1
+        # the model fits log J: the costs span 10 to 1e6 (a diverged run), and CMA-ES
+        # uses ranks only
+        return math.log(evaluate([np.asarray(x, dtype=float)], None)[0])
+    model = None
+    if surrogate:
+        model = cma.fitness_models.SurrogatePopulation(one)
+        # sized for a whole generation from the start: a generation thinned by rejections
+        # followed by a full one would otherwise reset the model
+        model.model.settings.max_absolute_size = model.settings.model_max_size_factor * lam
+    generation = 0
+    # with the surrogate a generation runs 1 to lambda candidates, none if the pre-check
+    # rejected all of it: at most ``budget`` generations, so such a search still ends
+    while (spent[0] < budget and generation < budget) if surrogate \
+            else (generation < budget // lam):
+        generation += 1
         xs = [np.asarray(x, dtype=float) for x in es.ask()]
+        ok = [True] * len(xs)
         if feasible is not None:
             ok = list(feasible(xs))
             for _round in range(RESAMPLE_ROUNDS):
@@ -106,9 +142,22 @@ def run_cma(evaluate: Callable, x0, bounds, choices: list[int], budget: int, see
                     xs[i] = x
                 for i, o in zip(bad, feasible(new)):
                     ok[i] = o
-        fs = evaluate(xs, mu)
+        if model is None:
+            fs = evaluate(xs, mu)
+        else:
+            # the model sees the feasible ones only (a rejected candidate's cost is a
+            # penalty, not a value of the function it fits); the rest rank below them
+            good = [i for i, o in enumerate(ok) if o]
+            try:
+                f_good = model([xs[i] for i in good]) if good else []
+            except _BudgetSpent:
+                break
+            worst = max(f_good, default=0.0)
+            fs = [worst + 1.0 + i for i in range(len(xs))]
+            for i, f in zip(good, f_good):
+                fs[i] = f
         es.tell(xs, fs)
-    return budget
+    return spent[0] if surrogate else budget
 
 
 def run_de(evaluate: Callable, x0, bounds, budget: int, seed: int):

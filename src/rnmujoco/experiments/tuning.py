@@ -384,7 +384,8 @@ class _Evaluator:
         self._checks([c for c in fresh if not c.checks])
         alive = [c for c in fresh if not self.precheck or self._violation(c) == 0.0]
         prune = mu is not None and self.prune_factor > 0
-        for s, stage in enumerate(self.stages):
+        # without pruning all runs at once: no stage waits for the slowest of the first
+        for s, stage in enumerate(self.stages if prune else [list(range(self.n_runs))]):
             self._run(alive, lambda c, stage=stage: stage)
             if prune and s + 1 < len(self.stages) and math.isfinite(self.best):
                 keep = []
@@ -695,9 +696,10 @@ def _tune_part(pool, ctx, i, space, start_values, start_point, budget, restarts,
             so_far = min(st.cost, best[0].cost if best[0] is not None else math.inf)
             history[k].append((n, time.perf_counter() - t0, so_far))
             return [c.cost for c in cands]
-        if optimizer == "cma":
+        if optimizer in ("cma", "lq-cma"):
             run_cma(evaluate, x0, bounds, choices, budget, seed + k,
-                    feasible=lambda xs: ev.feasible([S.from_unit(space, x) for x in xs]))
+                    feasible=lambda xs: ev.feasible([S.from_unit(space, x) for x in xs]),
+                    surrogate=optimizer == "lq-cma")
         else:
             run_de(evaluate, x0, bounds, budget, seed + k)
         b = best[0]
