@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: demo pictures test bench bench-sweep install clean
+.PHONY: demo pictures test bench bench-sweep bench-tune install clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found (Python 3.11 is required)"; exit 2; }
@@ -45,6 +45,10 @@ bench: $(STAMP)
 
 bench-sweep: $(STAMP)
 	$(PY) benchmarks/sweep_bench.py
+
+# how fast CMA-ES and DE reach 1 % of the recorded reference (about 45 min on two cores)
+bench-tune: $(STAMP)
+	$(PY) benchmarks/tune_convergence.py --out out/tune_convergence.json
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info

@@ -5,7 +5,9 @@ recorded (benchmarks/data/tune_reference.json).
 
     .venv/bin/python benchmarks/tune_convergence.py                  # the four built-ins
     .venv/bin/python benchmarks/tune_convergence.py --controllers pid --optimizers cma
-    .venv/bin/python benchmarks/tune_convergence.py --make-reference # DE at 3x (hours)
+    .venv/bin/python benchmarks/tune_convergence.py --make-reference # DE at 3x (~45 min)
+    .venv/bin/python benchmarks/tune_convergence.py --optimizers cma,lq-cma,de
+    make bench-tune                          # the four, CMA-ES and DE, JSON in out/
 
 Each tuning runs as the documented command does (``tune(... start="physics")``, the budget
 and restarts below, two worker processes); its history (the best complete cost after each
@@ -62,15 +64,24 @@ def _reach(history, target: float):
     return None
 
 
-def make_reference(controllers, workers: int) -> None:
+def make_reference(controllers, workers: int, toml_dir: Path) -> None:
+    """DE at three times the budget per controller: its J, values and history into REFERENCE,
+    and its tuned file (as ``tune --out`` writes it) into ``toml_dir``."""
+    from rnmujoco.experiments.tuning import params_to_toml
     ref = json.loads(REFERENCE.read_text()) if REFERENCE.exists() else {}
     for c in controllers:
         r, wall = _tune(c, "de", 3 * BUDGET, RESTARTS, workers)
+        toml_dir.mkdir(parents=True, exist_ok=True)
+        tmp = toml_dir / f"{c}.toml.tmp"
+        tmp.write_text(params_to_toml(r))
+        tmp.replace(toml_dir / f"{c}.toml")
         ref[c] = {"optimizer": "de", "budget": 3 * BUDGET, "restarts": RESTARTS, "case": CASE,
                   "wall_s": round(wall, 1), "host": _host(), "load": _load(),
-                  "parts": {"+".join(p.plants): {"J": p.best.cost, "values": p.values,
-                                                 "restart_J": p.restart_costs}
-                            for p in r.parts}}
+                  "parts": {"+".join(p.plants): {
+                      "J": p.best.cost, "values": p.values, "restart_J": p.restart_costs,
+                      # per restart: (evaluations, seconds into the part, best J so far)
+                      "history": [[[n, round(t, 2), b] for n, t, b in h] for h in p.history]}
+                      for p in r.parts}}
         REFERENCE.parent.mkdir(parents=True, exist_ok=True)
         tmp = REFERENCE.with_suffix(".tmp")
         tmp.write_text(json.dumps(ref, indent=1, default=str) + "\n")
@@ -88,12 +99,14 @@ def main() -> None:
     ap.add_argument("--restarts", type=int, default=RESTARTS)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--make-reference", action="store_true")
+    ap.add_argument("--reference-toml", default=str(ROOT / "out" / "tune-reference"),
+                    help="where --make-reference writes the tuned files")
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
     controllers = [c for c in args.controllers.split(",") if c]
     print(f"host: {_host()}; load average {_load()}")
     if args.make_reference:
-        make_reference(controllers, args.workers)
+        make_reference(controllers, args.workers, Path(args.reference_toml))
         return
     if not REFERENCE.exists():
         raise SystemExit(f"no reference at {REFERENCE}: run with --make-reference first")
@@ -128,9 +141,13 @@ def main() -> None:
                       f"{got}; {p.stats['rejected']} of {p.stats['candidates']} rejected, "
                       f"{p.stats['pruned']} pruned", flush=True)
             print(f"{c} {opt}: {wall:.0f} s wall in all; load average {_load()}", flush=True)
-    if args.out:
-        Path(args.out).write_text(json.dumps({"host": _host(), "rows": rows}, indent=1,
-                                             default=str) + "\n")
+    if args.out:                        # whole or not at all: a temporary file, renamed
+        out = Path(args.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_name(out.name + ".tmp")
+        tmp.write_text(json.dumps({"host": _host(), "rows": rows}, indent=1, default=str)
+                       + "\n")
+        tmp.replace(out)
 
 
 if __name__ == "__main__":
