@@ -88,8 +88,14 @@ def test_bench_pid_margins_match_the_closed_form(params):
     springs, mass: analytic_loops) within 10 % in GM and 5 degrees in PM. The simulator's
     semi-implicit 0.5 ms step advances the phase near the bench's 120-130 Hz oil-spring mode,
     so this compares at a 25 us step, where the scheme's own error is
-    small; at the default step docs/analysis.md gives both."""
+    small; at the default step docs/analysis.md gives both. The gains are the bench PID's
+    physics-based start (from the plant, docs/controllers.md), not the shipped tuning: a check
+    of the plant and the measurement, not of where a search ended."""
+    from rnmujoco.experiments.search_space import physics_start
+    start = physics_start("pid", params, "bench")
     p = params.replace("simulation", timestep_s=2.5e-5)
+    p = p.replace("controllers.pid.bench", **{k: v for k, v in start.items()
+                                               if k in ("kp", "ki", "kd", "active_damping_V_per_MPa")})
     r = measure_bench_loop("pid", "AC", 0.5, p, band_hz=(1.0, 250.0), **SHORT)
     L = bench_pid_loop(without_dry_friction(p))
     a = loop_margins(r.freq_hz, L(np.exp(2j * np.pi * r.freq_hz * 1e-3)))

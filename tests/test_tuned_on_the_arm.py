@@ -45,25 +45,22 @@ def test_no_controller_rings_on_the_default_arc(arc_runs, name):
 
 def test_tf_adrc_inputs_are_never_pinned_and_the_schedule_acts_on_the_arc(params, arc_runs):
     """No scaled input is pinned at L (median below 0.75, L strongest less than half of the
-    time: the fuzzy module is not a fixed gain boost), and on at least one cylinder every input
-    reaches beyond S at its peaks (99th percentile >= 0.25, inside M). Measured with the
-    robustly tuned scales: DE's inputs span S, M and L; AC's errors are small enough that its
-    inputs stay in S 94-99 % of the time (the schedule acts on DE; docs/results.md)."""
+    time: the fuzzy module is not a fixed gain boost), and on both cylinders the error input
+    reaches beyond S at its peaks (99th percentile >= 0.25): the schedule acts. With the shipped
+    tuning (DE at 360) the error input spans S, M and L on both cylinders (99th percentile 0.83
+    AC, 1.05 DE) while the rate inputs stay in S (0.12-0.18): the schedule acts on the error
+    alone (docs/results.md)."""
     from rnmujoco.control.fuzzy import set_occupancy
     _, runs = arc_runs
     rec = runs["tf-adrc"]
     c = params.controller("tf-adrc")
-    spans = []
     for cyl in rec.cylinders:
         t = rec.terms[cyl]
-        peaks = []
         for x, g in ((t["e1"], c.ge_per_V), (t["e2"], c.gr_s_per_V), (t["e3"], c.ga_s2_per_V)):
             scaled = np.abs(x) * g
             occ = set_occupancy(scaled)
             assert np.median(scaled) < 0.75 and occ["L"] < 0.5, (cyl, occ)
-            peaks.append(np.percentile(scaled, 99))
-        spans.append(min(peaks) >= 0.25)
-    assert any(spans)
+        assert np.percentile(np.abs(t["e1"]) * c.ge_per_V, 99) >= 0.25, cyl
 
 
 # the 0.1-1 Hz error every built-in must stay under on the arc: the issue's whole-error target

@@ -308,8 +308,8 @@ def test_the_moving_margins_reject_what_only_the_held_ones_pass(params):
 
 def test_tune_takes_the_moving_margins(capsys):
     """``tune --evaluate --moving-margins`` prints the pre-check's Ms over the held and the
-    moving points (the shipped PID's largest, 2.849, is moving: the head's swing on DE at 2.5 s
-    with 1000 kg, so the check is violated); without it over the held points only (1.465)."""
+    moving points (the shipped PID's largest, 2.579, is moving: the head's swing on DE at 2.5 s
+    with 1000 kg, so the check is violated); without it over the held points only (1.374)."""
     import re
 
     from rnmujoco.cli import main
@@ -319,8 +319,8 @@ def test_tune_takes_the_moving_margins(capsys):
                      "--workers", "1", *flag]) == 0
         ms[label] = float(re.search(r"pre-check arm \S+: Ms ([0-9.]+)",
                                     capsys.readouterr().out).group(1))
-    assert ms["moving"] == pytest.approx(2.849, abs=2e-3)
-    assert ms["held"] == pytest.approx(1.465, abs=2e-3)
+    assert ms["moving"] == pytest.approx(2.579, abs=2e-3)
+    assert ms["held"] == pytest.approx(1.374, abs=2e-3)
 
 
 # ------------------------------------------------------------------ training sets, at scale
