@@ -68,13 +68,12 @@ def make_reference(controllers, workers: int, toml_dir: Path) -> None:
     """DE at three times the budget per controller: its J, values and history into REFERENCE,
     and its tuned file (as ``tune --out`` writes it) into ``toml_dir``."""
     from rnmujoco.experiments.tuning import params_to_toml
+    from rnmujoco.outputs import write_text          # whole or not at all
     ref = json.loads(REFERENCE.read_text()) if REFERENCE.exists() else {}
     for c in controllers:
         r, wall = _tune(c, "de", 3 * BUDGET, RESTARTS, workers)
         toml_dir.mkdir(parents=True, exist_ok=True)
-        tmp = toml_dir / f"{c}.toml.tmp"
-        tmp.write_text(params_to_toml(r))
-        tmp.replace(toml_dir / f"{c}.toml")
+        write_text(toml_dir / f"{c}.toml", params_to_toml(r))
         ref[c] = {"optimizer": "de", "budget": 3 * BUDGET, "restarts": RESTARTS, "case": CASE,
                   "wall_s": round(wall, 1), "host": _host(), "load": _load(),
                   "parts": {"+".join(p.plants): {
@@ -83,9 +82,7 @@ def make_reference(controllers, workers: int, toml_dir: Path) -> None:
                       "history": [[[n, round(t, 2), b] for n, t, b in h] for h in p.history]}
                       for p in r.parts}}
         REFERENCE.parent.mkdir(parents=True, exist_ok=True)
-        tmp = REFERENCE.with_suffix(".tmp")
-        tmp.write_text(json.dumps(ref, indent=1, default=str) + "\n")
-        tmp.replace(REFERENCE)
+        write_text(REFERENCE, json.dumps(ref, indent=1, default=str) + "\n")
         print(f"{c}: reference DE {3 * BUDGET} x {RESTARTS}: "
               + "; ".join(f"{k} J {v['J']:.6g}" for k, v in ref[c]["parts"].items())
               + f" ({wall:.0f} s)", flush=True)
@@ -141,13 +138,11 @@ def main() -> None:
                       f"{got}; {p.stats['rejected']} of {p.stats['candidates']} rejected, "
                       f"{p.stats['pruned']} pruned", flush=True)
             print(f"{c} {opt}: {wall:.0f} s wall in all; load average {_load()}", flush=True)
-    if args.out:                        # whole or not at all: a temporary file, renamed
-        out = Path(args.out)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_name(out.name + ".tmp")
-        tmp.write_text(json.dumps({"host": _host(), "rows": rows}, indent=1, default=str)
-                       + "\n")
-        tmp.replace(out)
+    if args.out:
+        from rnmujoco.outputs import write_text          # whole or not at all
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        write_text(args.out, json.dumps({"host": _host(), "rows": rows}, indent=1, default=str)
+                   + "\n")
 
 
 if __name__ == "__main__":
